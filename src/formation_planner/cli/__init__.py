@@ -1,0 +1,1 @@
+"""Entry scripts of :mod:`formation_planner` (``formation-sim``, ``formation-bench``)."""

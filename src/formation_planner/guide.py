@@ -1,0 +1,252 @@
+"""Global guidance: shortest obstacle-free paths on the visibility graph of the inflated obstacles.
+
+The receding-horizon planners see only a few seconds ahead. Two cost terms therefore use the geodesic
+(obstacle-aware) distance to the goal instead of the straight line:
+
+* the seed's reference trajectory (C3, eq. 20) follows the shortest obstacle-free path from the robot
+  to its goal. *Interpretation:* the seed took "the shortest trajectory between the initial and goal
+  points without considering obstacles"; with no obstacle in the way the two coincide, and with one in
+  the way the straight line would pull the robot into it;
+* the goal term (C1, eq. 18) of each step pulls towards the first point of that path seen from the
+  nominal position (the goal itself when it is in sight), which is the local gradient of the
+  geodesic distance, so that a short horizon never parks a robot against an obstacle face.
+
+Entry points
+------------
+:class:`Router`
+    Visibility graph of a set of convex obstacles inflated by a clearance; :meth:`Router.path`,
+    :meth:`Router.waypoints` (batched next waypoint and remaining length), :meth:`Router.blocked`.
+:func:`sample_path`
+    Points along a polyline at given arc lengths.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .geometry import ConvexPolygon
+from .scenario import Arena
+
+FloatArray = NDArray[np.float64]
+BoolArray = NDArray[np.bool_]
+
+_PEN_TOL = 1e-7  # m: a segment must enter a polygon's interior by more than this to be blocked
+
+
+def segments_cross_polygon(a: FloatArray, b: FloatArray, poly: ConvexPolygon) -> BoolArray:
+    """For segments ``a[i]``–``b[i]`` (n, 2), whether each passes through the open interior of ``poly``.
+
+    Vectorised Cyrus–Beck clipping: a segment that only touches the boundary (runs along an edge or
+    through a vertex) does not cross.
+    """
+    d = b - a
+    num = poly.offsets[None, :] - a @ poly.normals.T  # (n, F): inside face f iff num > den * t
+    den = d @ poly.normals.T
+    par = np.abs(den) < 1e-12
+    outside_par = np.any(par & (num <= 1e-9), axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(par, np.nan, num / np.where(par, 1.0, den))
+    upper = np.where(den > 0, ratio, np.inf)
+    lower = np.where(den < 0, ratio, -np.inf)
+    t1 = np.minimum(1.0, np.nanmin(np.where(par, np.inf, upper), axis=1))
+    t0 = np.maximum(0.0, np.nanmax(np.where(par, -np.inf, lower), axis=1))
+    length = np.linalg.norm(d, axis=1)
+    return np.asarray(~outside_par & ((t1 - t0) * length > _PEN_TOL))
+
+
+def sample_path(path: FloatArray, s: FloatArray) -> FloatArray:
+    """Points (len(s), 2) at arc lengths ``s`` along the polyline ``path`` (M, 2), clamped to its ends."""
+    if len(path) == 1:
+        return np.repeat(path[:1], len(s), axis=0)
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    s = np.clip(s, 0.0, cum[-1])
+    x = np.interp(s, cum, path[:, 0])
+    y = np.interp(s, cum, path[:, 1])
+    return np.stack([x, y], axis=1)
+
+
+class Router:
+    """Shortest paths for a disc of radius ``clearance`` among convex obstacles in an arena.
+
+    Parameters
+    ----------
+    obstacles : sequence of ConvexPolygon
+        Raw obstacles; the router inflates each by ``clearance``.
+    arena : Arena
+        The floor; graph vertices closer than ``clearance`` to its edges are dropped.
+    clearance : float
+        Robot radius plus planning margin, m.
+    bevel_angle : float, optional
+        Bevel the inflated corners (see :meth:`ConvexPolygon.bevel_normals`), rad.
+    """
+
+    def __init__(self, obstacles: Sequence[ConvexPolygon], arena: Arena, clearance: float,
+                 bevel_angle: float | None = None) -> None:
+        self.clearance = float(clearance)
+        self.arena = arena
+        self.polys = [o.inflated(self.clearance) if bevel_angle is None else
+                      o.inflated_bevelled(self.clearance, bevel_angle) for o in obstacles]
+        verts = [p.vertices for p in self.polys]
+        V = np.concatenate(verts) if verts else np.zeros((0, 2))
+        owner = np.concatenate([np.full(len(v), k) for k, v in enumerate(verts)]) if verts else np.zeros(0, int)
+        keep = np.array([arena.contains(v, self.clearance) for v in V], dtype=bool)
+        for k, p in enumerate(self.polys):
+            keep &= ~((owner != k) & p.contains(V, margin=1e-9))
+        self.vertices = V[keep]
+        nV = len(self.vertices)
+        if nV:
+            ii, jj = np.triu_indices(nV, 1)
+            blocked = self.blocked(self.vertices[ii], self.vertices[jj])
+            W = np.full((nV, nV), np.inf)
+            lens = np.linalg.norm(self.vertices[ii] - self.vertices[jj], axis=1)
+            W[ii[~blocked], jj[~blocked]] = lens[~blocked]
+            W[jj[~blocked], ii[~blocked]] = lens[~blocked]
+            np.fill_diagonal(W, 0.0)
+            # All-pairs shortest paths (Floyd–Warshall, V is small) with successor matrix.
+            nxt = np.where(np.isfinite(W), np.arange(nV)[None, :], -1)
+            D = W.copy()
+            for k in range(nV):
+                via = D[:, k : k + 1] + D[k : k + 1, :]
+                better = via < D - 1e-12
+                D = np.where(better, via, D)
+                nxt = np.where(better, nxt[:, k : k + 1], nxt)
+            self._D = D
+            self._next = nxt
+        else:
+            self._D = np.zeros((0, 0))
+            self._next = np.zeros((0, 0), dtype=int)
+        self._goal_cache: dict[tuple[float, float], tuple[FloatArray, NDArray[np.int64]]] = {}
+
+    def blocked(self, a: ArrayLike, b: ArrayLike, ignore_containing: bool = True) -> BoolArray:
+        """Whether each segment ``a[i]``–``b[i]`` crosses an inflated obstacle.
+
+        With ``ignore_containing``, an obstacle that contains an end point of a segment (a robot pushed
+        into the margin by noise, a goal on the margin) does not block that segment.
+        """
+        A = np.atleast_2d(np.asarray(a, dtype=float))
+        B = np.atleast_2d(np.asarray(b, dtype=float))
+        A, B = np.broadcast_arrays(A, B)
+        out = np.zeros(len(A), dtype=bool)
+        for p in self.polys:
+            hit = segments_cross_polygon(A, B, p)
+            if ignore_containing:
+                hit &= ~(p.contains(A, 1e-9) | p.contains(B, 1e-9))
+            out |= hit
+        return out
+
+    def escape(self, points: ArrayLike) -> FloatArray:
+        """Points (n, 2) pushed out of every inflated obstacle that contains them, to just outside
+        its nearest face (a robot in an obstacle's margin first leaves it, then follows its path)."""
+        P = np.array(np.atleast_2d(np.asarray(points, dtype=float)), copy=True)
+        for _ in range(3):
+            moved = False
+            for p in self.polys:
+                depth = P @ p.normals.T - p.offsets  # (n, F), all < 0 inside
+                inside = np.all(depth < 0, axis=1)
+                if np.any(inside):
+                    f = np.argmax(depth[inside], axis=1)
+                    P[inside] += (-depth[inside, f] + 1e-6)[:, None] * p.normals[f]
+                    moved = True
+            if not moved:
+                break
+        return P
+
+    def _goal_table(self, goal: FloatArray) -> tuple[FloatArray, NDArray[np.int64]]:
+        """Geodesic distance from each vertex to ``goal`` and the best vertex-to-goal exit."""
+        key = (round(float(goal[0]), 9), round(float(goal[1]), 9))
+        hit = self._goal_cache.get(key)
+        if hit is not None:
+            return hit
+        nV = len(self.vertices)
+        if nV == 0:
+            res = (np.zeros(0), np.zeros(0, dtype=np.int64))
+        else:
+            vis = ~self.blocked(self.vertices, np.repeat(goal[None], nV, axis=0))
+            direct = np.where(vis, np.linalg.norm(self.vertices - goal, axis=1), np.inf)
+            total = self._D + direct[None, :]  # via vertex j, then straight to the goal
+            exit_ = np.argmin(total, axis=1).astype(np.int64)
+            res = (total[np.arange(nV), exit_], exit_)
+        if len(self._goal_cache) > 256:
+            self._goal_cache.clear()
+        self._goal_cache[key] = res
+        return res
+
+    def waypoints(self, points: ArrayLike, goal: ArrayLike) -> tuple[FloatArray, FloatArray]:
+        """First waypoint towards ``goal`` and the geodesic distance to the goal, for each point.
+
+        Parameters
+        ----------
+        points : array_like, shape (n, 2)
+        goal : array_like, shape (2,)
+
+        Returns
+        -------
+        targets : ndarray, shape (n, 2)
+            The goal where it is in sight, else the first vertex of the shortest path. Where the goal
+            cannot be reached at all, the goal itself.
+        remaining : ndarray, shape (n,)
+            Geodesic distance to the goal, m (straight-line distance where unreachable).
+        """
+        P0 = np.atleast_2d(np.asarray(points, dtype=float))
+        P = self.escape(P0)
+        g = np.asarray(goal, dtype=float).reshape(2)
+        n = len(P)
+        direct = np.linalg.norm(P - g, axis=1)
+        goal_vis = ~self.blocked(P, np.repeat(g[None], n, axis=0))
+        targets = np.repeat(g[None], n, axis=0)
+        remaining = direct.copy()
+        nV = len(self.vertices)
+        need = np.flatnonzero(~goal_vis)
+        if nV and len(need):
+            Dg, _ = self._goal_table(g)
+            Q = P[need]
+            qa = np.repeat(Q, nV, axis=0)
+            vb = np.tile(self.vertices, (len(Q), 1))
+            vis = ~self.blocked(qa, vb).reshape(len(Q), nV)
+            cost = np.where(vis, np.linalg.norm(Q[:, None, :] - self.vertices[None], axis=2) + Dg[None, :], np.inf)
+            best = np.argmin(cost, axis=1)
+            ok = np.isfinite(cost[np.arange(len(Q)), best])
+            targets[need[ok]] = self.vertices[best[ok]]
+            remaining[need[ok]] = cost[np.arange(len(Q)), best][ok]
+        # A point inside a margin is judged from its escape point (so the obstacle it is in still
+        # blocks), but keeps the target seen from there: it need not climb back out first.
+        remaining += np.linalg.norm(P - P0, axis=1)
+        return targets, remaining
+
+    def path(self, start: ArrayLike, goal: ArrayLike) -> FloatArray:
+        """Shortest obstacle-free polyline from ``start`` to ``goal``, shape (M, 2).
+
+        A start inside an inflated obstacle first leaves it by the shortest way. Falls back to the
+        straight segment when no path exists (a goal walled in).
+        """
+        s0 = np.asarray(start, dtype=float).reshape(2)
+        s = self.escape(s0)[0]
+        g = np.asarray(goal, dtype=float).reshape(2)
+        head = [s0] if np.linalg.norm(s - s0) > 1e-9 else []
+        return np.array(head + list(self._path(s, g)))
+
+    def _path(self, s: FloatArray, g: FloatArray) -> FloatArray:
+        if not self.blocked(s[None], g[None])[0]:
+            return np.array([s, g])
+        nV = len(self.vertices)
+        if nV == 0:
+            return np.array([s, g])
+        Dg, exit_ = self._goal_table(g)
+        vis = ~self.blocked(np.repeat(s[None], nV, axis=0), self.vertices)
+        cost = np.where(vis, np.linalg.norm(self.vertices - s, axis=1) + Dg, np.inf)
+        first = int(np.argmin(cost))
+        if not np.isfinite(cost[first]):
+            return np.array([s, g])
+        pts = [s, self.vertices[first]]
+        cur, last = first, int(exit_[first])
+        guard = 0
+        while cur != last and guard <= nV:
+            cur = int(self._next[cur, last])
+            pts.append(self.vertices[cur])
+            guard += 1
+        pts.append(g)
+        return np.array(pts)

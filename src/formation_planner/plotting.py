@@ -1,0 +1,165 @@
+"""Figures of a run: the trajectory plot (PNG) and the animation (GIF), in the style of the seed's figures.
+
+Entry points
+------------
+:func:`plot_trajectories`
+    Arena, obstacles with their inflated margins, paths coloured by time, start and goal formations.
+:func:`animate`
+    Robots (discs with headings), trails and current plans over time, written as a GIF.
+
+Both take plain arrays (times, states, obstacles) so that the simulator and the ROS demo (poses from a
+recorded bag) share them. Matplotlib runs with the Agg backend; nothing opens a window.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
+from matplotlib.patches import Circle, Polygon, Rectangle  # noqa: E402
+from numpy.typing import NDArray  # noqa: E402
+
+from .geometry import ConvexPolygon  # noqa: E402
+from .scenario import Arena  # noqa: E402
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class RunView:
+    """What the figures show: a run as arrays.
+
+    Attributes
+    ----------
+    times : ndarray, shape (T,)
+    states : ndarray, shape (R, T, 3)
+    plans : list of (t, ndarray (R, N+1, 3)), optional
+        Plans with the time they were made, for the animation.
+    """
+
+    title: str
+    ids: Sequence[str]
+    radii: FloatArray
+    goals: FloatArray
+    arena: Arena
+    obstacles: Sequence[ConvexPolygon]
+    times: FloatArray
+    states: FloatArray
+    leader: str | None = None
+    plans: Sequence[tuple[float, FloatArray]] = ()
+
+
+def _colors(n: int) -> list[tuple[float, float, float, float]]:
+    cmap = plt.get_cmap("tab10")
+    return [cmap(i % 10) for i in range(n)]
+
+
+def _draw_world(ax: plt.Axes, v: RunView) -> None:
+    a = v.arena
+    ax.add_patch(Rectangle((a.x_min, a.y_min), a.width, a.height, fill=False, lw=1.5, ec="black"))
+    margin = float(np.max(v.radii)) if len(v.radii) else 0.0
+    for k, o in enumerate(v.obstacles):
+        if margin > 0:
+            infl = o.inflated(margin)
+            ax.add_patch(Polygon(infl.vertices, closed=True, fill=False, ls="--", lw=1.0, ec="0.45"))
+        ax.add_patch(Polygon(o.vertices, closed=True, fc="0.55", ec="0.2", lw=1.0, alpha=0.9))
+        c = o.vertices.mean(axis=0)
+        ax.text(c[0], c[1], f"O{k}", ha="center", va="center", fontsize=8, color="white")
+    ax.set_xlim(a.x_min - 0.1, a.x_max + 0.1)
+    ax.set_ylim(a.y_min - 0.1, a.y_max + 0.1)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+
+
+def _formation_links(ax: plt.Axes, pts: FloatArray, leader_idx: int | None, **kw: object) -> None:
+    if leader_idx is None or len(pts) < 2:
+        return
+    for i in range(len(pts)):
+        if i != leader_idx:
+            ax.plot([pts[leader_idx, 0], pts[i, 0]], [pts[leader_idx, 1], pts[i, 1]], **kw)  # type: ignore[arg-type]
+
+
+def plot_trajectories(v: RunView, path: str | Path) -> Path:
+    """Write the trajectory figure to ``path`` (PNG) and return the path."""
+    fig, ax = plt.subplots(figsize=(11, 5.2), dpi=110)
+    _draw_world(ax, v)
+    cols = _colors(len(v.ids))
+    t = v.times
+    norm = plt.Normalize(float(t[0]), float(t[-1]) if t[-1] > t[0] else float(t[0]) + 1.0)
+    lc_last = None
+    li = list(v.ids).index(v.leader) if v.leader in v.ids else None
+    for r, rid in enumerate(v.ids):
+        xy = v.states[r, :, :2]
+        seg = np.stack([xy[:-1], xy[1:]], axis=1)
+        lc = LineCollection(seg, cmap="viridis", norm=norm, lw=2.2)
+        lc.set_array(0.5 * (t[:-1] + t[1:]))
+        ax.add_collection(lc)
+        lc_last = lc
+        ax.plot(xy[:, 0], xy[:, 1], color=cols[r], lw=0.6, alpha=0.6)
+        ax.add_patch(Circle(tuple(xy[0]), float(v.radii[r]), fc=cols[r], ec="black", alpha=0.8))
+        ax.add_patch(Circle(tuple(v.goals[r]), float(v.radii[r]), fill=False, ec=cols[r], lw=1.5, ls="--"))
+        ax.plot(*v.goals[r], marker="x", color=cols[r], ms=6)
+        ax.annotate(rid + (" (leader)" if r == li else ""), xy[0], xytext=(6, 6), textcoords="offset points",
+                    fontsize=8, color=cols[r])
+    _formation_links(ax, v.states[:, 0, :2], li, color="black", lw=0.8, ls=":")
+    _formation_links(ax, v.goals, li, color="black", lw=0.8, ls=":")
+    if lc_last is not None:
+        cb = fig.colorbar(lc_last, ax=ax, fraction=0.025, pad=0.01)
+        cb.set_label("time [s]")
+    ax.set_title(v.title + "   (filled: start, dashed: goal, dashed outline: obstacle + robot radius)", fontsize=9)
+    fig.tight_layout()
+    p = Path(path)
+    fig.savefig(p)
+    plt.close(fig)
+    return p
+
+
+def animate(v: RunView, path: str | Path, fps: int = 10, max_frames: int = 150, dpi: int = 70) -> Path:
+    """Write an animated GIF of the run to ``path`` and return the path."""
+    t = v.times
+    n = max(2, min(max_frames, int((t[-1] - t[0]) * fps) + 1))
+    frame_times = np.linspace(float(t[0]), float(t[-1]), n)
+    idx = np.clip(np.searchsorted(t, frame_times), 0, len(t) - 1)
+    fig, ax = plt.subplots(figsize=(9, 4.3), dpi=dpi)
+    _draw_world(ax, v)
+    cols = _colors(len(v.ids))
+    bodies = [ax.add_patch(Circle((0.0, 0.0), float(v.radii[r]), fc=cols[r], ec="black")) for r in range(len(v.ids))]
+    heads = [ax.plot([], [], color="black", lw=1.5)[0] for _ in v.ids]
+    trails = [ax.plot([], [], color=cols[r], lw=1.2)[0] for r in range(len(v.ids))]
+    plan_lines = [ax.plot([], [], color=cols[r], lw=1.0, ls="--", alpha=0.8)[0] for r in range(len(v.ids))]
+    for r in range(len(v.ids)):
+        ax.plot(*v.goals[r], marker="x", color=cols[r], ms=6)
+    title = ax.set_title("")
+    plan_t = np.array([p[0] for p in v.plans]) if v.plans else np.zeros(0)
+
+    def draw(f: int) -> list[object]:
+        k = int(idx[f])
+        for r in range(len(v.ids)):
+            x, y, th = v.states[r, k]
+            bodies[r].center = (float(x), float(y))
+            L = 1.6 * float(v.radii[r])
+            heads[r].set_data([x, x + L * np.cos(th)], [y, y + L * np.sin(th)])
+            trails[r].set_data(v.states[r, : k + 1, 0], v.states[r, : k + 1, 1])
+        if len(plan_t):
+            j = int(np.searchsorted(plan_t, frame_times[f], side="right") - 1)
+            if j >= 0:
+                P = v.plans[j][1]
+                for r in range(min(len(v.ids), P.shape[0])):
+                    plan_lines[r].set_data(P[r, :, 0], P[r, :, 1])
+        title.set_text(f"{v.title}   t = {frame_times[f]:5.1f} s")
+        return [*bodies, *heads, *trails, *plan_lines, title]
+
+    anim = FuncAnimation(fig, draw, frames=n, interval=1000 / fps, blit=False)
+    p = Path(path)
+    anim.save(str(p), writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return p

@@ -1,0 +1,182 @@
+"""Typed settings of the planners and the simulator (defaults here, overrides from YAML).
+
+Each dataclass is frozen and built from YAML by :func:`formation_planner.config.from_mapping`, which
+rejects unknown keys and out-of-range values using the ``ge``/``gt``/``le``/``lt`` metadata below.
+A scenario file overrides them under ``planner:`` and ``sim:``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import Enum
+
+from .exceptions import ScenarioError
+
+
+class PlannerKind(str, Enum):
+    """Which trajectory optimiser a :class:`~formation_planner.planner.Planner` runs."""
+
+    MILP = "milp"
+    CCILQ = "ccilq"
+
+
+def _f(default: float, **meta: float) -> float:
+    return field(default=default, metadata=meta)
+
+
+@dataclass(frozen=True)
+class MilpSettings:
+    """Receding-horizon MILP planner settings.
+
+    Attributes
+    ----------
+    dt : float
+        Plan step, s.
+    horizon : int
+        Plan length in steps (the plan covers ``horizon * dt`` seconds).
+    time_limit : float
+        Hard wall-clock budget per replan, s. The planner returns within it (plus a few ms to package
+        the answer), falling back to the previous plan when the solver has no answer by then.
+    safety_margin : float
+        Extra clearance added to every obstacle inflation and to ``d_min`` while planning, m. It
+        absorbs the tracking error of the real robot between plan samples.
+    margin_ramp : float
+        Time over which the safety margin grows from 0 to its full value along the plan, s: the
+        tracking error a margin absorbs grows with prediction time, and a robot between two samples
+        (heading fixed for its first Euler step) may not clear a full margin at once.
+    recovery_tolerance : float
+        A robot already closer than its body clearance to an obstacle (or another robot) must not get
+        closer, up to this tolerance, m: every face within it of the best one stays usable, so a
+        robot that tracking error left a fraction of a millimetre inside can still round a corner.
+    nominal_switch : float
+        A robot whose replayed previous plan ends this much farther (geodesically) from its goal than
+        a turn-and-go rollout along its shortest path takes the rollout as nominal, m.
+    trust_region : float
+        Half-width of the box around the nominal (previous) plan in which each planned position must
+        stay, m. It gives tight big-M values and lets pruning drop disjunctions that cannot matter.
+    trust_growth : float
+        Factor applied to the trust region and the decision band after an infeasible attempt.
+    trust_attempts : int
+        Attempts per replan (each with a larger trust region) before falling back.
+    heading_trust : float
+        Largest difference between planned and nominal heading at any step, rad (keeps the unicycle
+        linearisation accurate).
+    decision_band : float
+        Binaries are kept only for faces within this distance of the nominal; a face the nominal
+        clears by more becomes a plain linear row, m.
+    bevel_angle : float
+        Obstacle corners sharper than this get bevel faces (tangent to the rounded inflated corner),
+        rad; a box gets one bevel per corner at the default. Without bevels a robot can sit in the
+        square pocket at an inflated corner, short of both faces.
+    separation_faces : int
+        Faces of the polygon that circumscribes the ``d_min`` disc for robot-robot separation.
+    norm_faces : int
+        Directions of the polygonal norm of the goal term (C1).
+    aux_norm_faces : int
+        Directions of the polygonal norms of the reference (C3) and leader (C4) terms.
+    scp_iterations : int
+        Re-linearisations of the dynamics around the answer (sequential convex programming) per
+        replan; they keep the LP from exploiting the linearisation.
+    scp_tolerance : float
+        Model error at which re-linearising stops, m.
+    ref_speed_fraction : float
+        Speed of the reference trajectory (seed C3) as a fraction of ``v_max``.
+    improve : str
+        How the warm-start LP is improved: ``local`` (dual-guided search over the binaries with
+        hot-started LP re-solves), ``highs`` (HiGHS branch-and-cut) or ``none``.
+    improve_time_limit : float
+        Time the improvement may take, s (within ``time_limit``).
+    improve_max_solves : int
+        LP solves the local search may make per replan; with it, replans are repeatable run to run
+        unless the time limit binds first.
+    warm_start : bool
+        Fix the binaries to the nominal plan's choices and solve that LP first (False: straight to
+        HiGHS branch-and-cut, the baseline).
+    prune : bool
+        Drop binaries (and whole disjunctions) that the trust region makes irrelevant.
+    threads : int
+        Solver threads.
+    """
+
+    dt: float = _f(0.2, gt=0.0, le=2.0)
+    horizon: int = field(default=16, metadata={"ge": 2, "le": 200})
+    time_limit: float = _f(0.075, gt=0.0)
+    safety_margin: float = _f(0.015, ge=0.0, le=0.5)
+    margin_ramp: float = _f(0.6, ge=0.0)
+    recovery_tolerance: float = _f(0.002, ge=0.0, le=0.05)
+    nominal_switch: float = _f(0.3, ge=0.0)
+    trust_region: float = _f(0.5, gt=0.0)
+    trust_growth: float = _f(2.0, ge=1.0)
+    trust_attempts: int = field(default=2, metadata={"ge": 1, "le": 10})
+    heading_trust: float = _f(0.6, gt=0.0, le=3.2)
+    decision_band: float = _f(0.12, ge=0.0)
+    bevel_angle: float = _f(0.7854, gt=0.05, le=3.2)
+    separation_faces: int = field(default=8, metadata={"ge": 4, "le": 32})
+    norm_faces: int = field(default=8, metadata={"ge": 4, "le": 64})
+    aux_norm_faces: int = field(default=4, metadata={"ge": 4, "le": 64})
+    scp_iterations: int = field(default=2, metadata={"ge": 0, "le": 20})
+    scp_tolerance: float = _f(0.003, gt=0.0)
+    ref_speed_fraction: float = _f(0.9, gt=0.0, le=1.0)
+    improve: str = field(default="local", metadata={"choices": ("local", "highs", "none")})
+    improve_time_limit: float = _f(0.03, gt=0.0)
+    improve_max_solves: int = field(default=10, metadata={"ge": 0, "le": 1000})
+    warm_start: bool = True
+    prune: bool = True
+    threads: int = field(default=1, metadata={"ge": 1, "le": 64})
+
+    def validate(self, where: str) -> None:
+        if self.improve_time_limit > self.time_limit:
+            raise ScenarioError(
+                f"{where}.improve_time_limit ({self.improve_time_limit} s) must not exceed "
+                f"time_limit ({self.time_limit} s)"
+            )
+
+
+@dataclass(frozen=True)
+class PlannerSettings:
+    """Which planner runs and the settings of each kind (``planner:`` in a scenario)."""
+
+    kind: PlannerKind = PlannerKind.MILP
+    milp: MilpSettings = field(default_factory=MilpSettings)
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """Closed-loop simulator settings (``sim:`` in a scenario).
+
+    Attributes
+    ----------
+    replan_period : float
+        Time between replans, s (the control period of the planner).
+    step : float
+        Integration step of the robot model, s.
+    sample_period : float
+        Period of the recorded trajectory samples, s.
+    t_max : float or None
+        Time limit of the run, s; None derives one from the path lengths.
+    goal_tolerance : float
+        A robot counts as arrived when it is this close to its goal, m.
+    process_noise : float
+        Standard deviation of the position noise added per second of motion, m / sqrt(s).
+    pose_noise : float
+        Standard deviation of the measured position noise, m (heading noise is this divided by 0.1 m).
+    seed : int
+        Seed of the noise generator.
+    """
+
+    replan_period: float = _f(0.1, gt=0.0)
+    step: float = _f(0.01, gt=0.0)
+    sample_period: float = _f(0.02, gt=0.0)
+    t_max: float | None = None
+    goal_tolerance: float = _f(0.02, gt=0.0)
+    process_noise: float = _f(0.0, ge=0.0)
+    pose_noise: float = _f(0.0, ge=0.0)
+    seed: int = 0
+
+    def validate(self, where: str) -> None:
+        if self.step > self.replan_period:
+            raise ScenarioError(
+                f"{where}.step ({self.step} s) must not exceed replan_period ({self.replan_period} s)"
+            )
+        if self.t_max is not None and not self.t_max > 0:
+            raise ScenarioError(f"{where}.t_max must be > 0 s, got {self.t_max}")
