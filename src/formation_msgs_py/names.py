@@ -11,12 +11,21 @@ topic                     type                             meaning
 ``/<id>/cmd_vel``         geometry_msgs/Twist (or          velocity command to the robot
                           TwistStamped, by parameter)
 ``/<id>/ground_truth``    geometry_msgs/PoseStamped        simulator truth (for the synthetic camera)
+``/<id>/driver_status``   std_msgs/String (JSON)           driver state and why it stops (safety gate)
 ``/formation/goal``       std_msgs/String (JSON)           goal formation (see formation_msgs_py.goal)
 ``/formation/status``     std_msgs/String (JSON)           planner state, solve times, rejections
 ``/formation/markers``    visualization_msgs/MarkerArray   obstacles, plans, goal slots (RViz)
 ``/tracker/status``       std_msgs/String (JSON)           tracker frame rate, latency, robots seen
 ``/tracker/image``        sensor_msgs/Image                annotated camera image (optional)
 ========================  ===============================  ==========================================
+
+QoS (see the ``*_QOS`` settings below; :mod:`formation_msgs_py.qos` builds the rclpy profiles): poses and
+ground truth best effort, plans and commands reliable, goal / status / markers / driver status reliable
+and transient local on the publishing side. Every subscriber uses the same settings with VOLATILE
+durability (:func:`subscription_qos`), which matches any publisher, ``ros2 topic pub`` included.
+
+Node names: ``formation_planner``, ``jetbot_driver``, ``formation_sim``, ``formation_record``,
+``formation_replay``, ``formation_goal``, ``formation_demo`` (constants ``*_NODE`` below).
 """
 
 from __future__ import annotations
@@ -78,3 +87,85 @@ GOAL_QOS = QosSettings(depth=5, reliable=True, transient_local=True)
 STATUS_QOS = QosSettings(depth=5, reliable=True, transient_local=True)
 MARKERS_QOS = QosSettings(depth=1, reliable=True, transient_local=True)
 IMAGE_QOS = QosSettings(depth=2, reliable=False, transient_local=False)
+
+
+# --- appended by the ROS node suite ------------------------------------------------------------------
+
+DRIVER_STATUS = "driver_status"
+
+#: Message types (``package/msg/Type``, the form rosbags and ``ros2 topic`` use) of the stack's topics.
+POSE_TYPE = "geometry_msgs/msg/PoseStamped"
+PLAN_TYPE = "nav_msgs/msg/Path"
+TWIST_TYPE = "geometry_msgs/msg/Twist"
+TWIST_STAMPED_TYPE = "geometry_msgs/msg/TwistStamped"
+STRING_TYPE = "std_msgs/msg/String"
+MARKERS_TYPE = "visualization_msgs/msg/MarkerArray"
+IMAGE_TYPE = "sensor_msgs/msg/Image"
+
+#: Node names.
+PLANNER_NODE = "formation_planner"
+DRIVER_NODE = "jetbot_driver"
+SIM_NODE = "formation_sim"
+RECORD_NODE = "formation_record"
+REPLAY_NODE = "formation_replay"
+GOAL_NODE = "formation_goal"
+DEMO_NODE = "formation_demo"
+
+#: Ground truth: like poses (the synthetic camera wants the newest one).
+GROUND_TRUTH_QOS = QosSettings(depth=5, reliable=False, transient_local=False)
+#: The driver's status: latched, so a late subscriber learns why a robot is stopped.
+DRIVER_STATUS_QOS = QosSettings(depth=1, reliable=True, transient_local=True)
+
+
+def driver_status_topic(robot_id: str) -> str:
+    return robot_topic(robot_id, DRIVER_STATUS)
+
+
+def relative(topic: str) -> str:
+    """``/jetbot1/pose`` -> ``jetbot1/pose``: the name resolved in a node's namespace."""
+    return topic.lstrip("/")
+
+
+def subscription_qos(s: QosSettings) -> QosSettings:
+    """The subscriber side of ``s``: same depth and reliability, VOLATILE durability (matches any
+    publisher; a transient-local subscriber would not match a volatile one such as ``ros2 topic pub``)."""
+    return QosSettings(depth=s.depth, reliable=s.reliable, transient_local=False)
+
+
+#: Per-robot topic suffix -> (message type, publisher QoS).
+ROBOT_TOPICS: dict[str, tuple[str, QosSettings]] = {
+    POSE: (POSE_TYPE, POSE_QOS),
+    PLAN: (PLAN_TYPE, PLAN_QOS),
+    CMD_VEL: (TWIST_TYPE, CMD_QOS),
+    GROUND_TRUTH: (POSE_TYPE, GROUND_TRUTH_QOS),
+    DRIVER_STATUS: (STRING_TYPE, DRIVER_STATUS_QOS),
+}
+
+#: Stack-wide topics -> (message type, publisher QoS).
+FORMATION_TOPICS: dict[str, tuple[str, QosSettings]] = {
+    GOAL_TOPIC: (STRING_TYPE, GOAL_QOS),
+    STATUS_TOPIC: (STRING_TYPE, STATUS_QOS),
+    MARKERS_TOPIC: (MARKERS_TYPE, MARKERS_QOS),
+    TRACKER_STATUS_TOPIC: (STRING_TYPE, STATUS_QOS),
+}
+
+
+def topic_info(topic: str) -> tuple[str, QosSettings] | None:
+    """Message type and publisher QoS of one of the stack's topics (absolute name), or None.
+
+    ``/<id>/cmd_vel`` is reported as ``Twist``; a driver switched to ``TwistStamped`` publishes that
+    type instead (recorders should take the type a publisher offers).
+    """
+    if topic in FORMATION_TOPICS:
+        return FORMATION_TOPICS[topic]
+    parts = topic.strip("/").split("/")
+    if len(parts) == 2 and parts[1] in ROBOT_TOPICS:
+        return ROBOT_TOPICS[parts[1]]
+    return None
+
+
+def robot_topics(
+    robot_ids: list[str] | tuple[str, ...], kinds: tuple[str, ...] = (POSE, PLAN, CMD_VEL)
+) -> list[str]:
+    """Absolute names of the per-robot topics ``kinds`` for every robot, robot by robot."""
+    return [robot_topic(r, k) for r in robot_ids for k in kinds]

@@ -130,14 +130,16 @@ def _convert(value: Any, tp: Any, where: str, meta: Mapping[str, Any]) -> Any:
         except ValueError:
             raise ScenarioError(f"{where} must be one of {[m.value for m in tp]}, got {value!r}") from None
     if origin is tuple:
-        args = typing.get_args(tp)
+        targs = typing.get_args(tp)
         if not isinstance(value, (list, tuple)):
             raise ScenarioError(f"{where} must be a list, got {value!r}")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_convert(x, args[0], f"{where}[{i}]", meta) for i, x in enumerate(value))
-        if len(value) != len(args):
-            raise ScenarioError(f"{where} must be a list of {len(args)} values, got {value!r}")
-        return tuple(_convert(x, a, f"{where}[{i}]", meta) for i, (x, a) in enumerate(zip(value, args, strict=True)))
+        if len(targs) == 2 and targs[1] is Ellipsis:
+            return tuple(_convert(x, targs[0], f"{where}[{i}]", meta) for i, x in enumerate(value))
+        if len(value) != len(targs):
+            raise ScenarioError(f"{where} must be a list of {len(targs)} values, got {value!r}")
+        return tuple(
+            _convert(x, a, f"{where}[{i}]", meta) for i, (x, a) in enumerate(zip(value, targs, strict=True))
+        )
     if dataclasses.is_dataclass(tp) and isinstance(tp, type):
         if not isinstance(value, Mapping):
             raise ScenarioError(f"{where} must be a mapping, got {value!r}")

@@ -147,7 +147,9 @@ class ConvexPolygon:
                 if np.all(Ln @ p <= bn + 1e-9):
                     pts.append(p)
         if len(pts) < 3:
-            raise GeometryError(f"half-planes L p <= b define no bounded polygon: L={La.tolist()}, b={ba.tolist()}")
+            raise GeometryError(
+                f"half-planes L p <= b define no bounded polygon: L={La.tolist()}, b={ba.tolist()}"
+            )
         P = np.unique(np.round(np.array(pts), 12), axis=0)
         c = P.mean(axis=0)
         # Unbounded sets: some direction d with L d <= 0 for every row.

@@ -72,6 +72,8 @@ def sample_path(path: FloatArray, s: FloatArray) -> FloatArray:
 class Router:
     """Shortest paths for a disc of radius ``clearance`` among convex obstacles in an arena.
 
+    Every query is batched: many segments, points or robots per call, all obstacles at once.
+
     Parameters
     ----------
     obstacles : sequence of ConvexPolygon
@@ -84,18 +86,40 @@ class Router:
         Bevel the inflated corners (see :meth:`ConvexPolygon.bevel_normals`), rad.
     """
 
-    def __init__(self, obstacles: Sequence[ConvexPolygon], arena: Arena, clearance: float,
-                 bevel_angle: float | None = None) -> None:
+    def __init__(
+        self,
+        obstacles: Sequence[ConvexPolygon],
+        arena: Arena,
+        clearance: float,
+        bevel_angle: float | None = None,
+    ) -> None:
         self.clearance = float(clearance)
         self.arena = arena
-        self.polys = [o.inflated(self.clearance) if bevel_angle is None else
-                      o.inflated_bevelled(self.clearance, bevel_angle) for o in obstacles]
+        self.polys = [
+            o.inflated(self.clearance)
+            if bevel_angle is None
+            else o.inflated_bevelled(self.clearance, bevel_angle)
+            for o in obstacles
+        ]
+        P = len(self.polys)
+        F = max((p.n_faces for p in self.polys), default=1)
+        # Padded face arrays (P, F): a padding face has a zero normal and an infinite offset, so it
+        # never separates and never excludes.
+        self._n = np.zeros((P, F, 2))
+        self._c = np.full((P, F), np.inf)
+        for k, p in enumerate(self.polys):
+            self._n[k, : p.n_faces] = p.normals
+            self._c[k, : p.n_faces] = p.offsets
         verts = [p.vertices for p in self.polys]
         V = np.concatenate(verts) if verts else np.zeros((0, 2))
-        owner = np.concatenate([np.full(len(v), k) for k, v in enumerate(verts)]) if verts else np.zeros(0, int)
+        owner = (
+            np.concatenate([np.full(len(v), k) for k, v in enumerate(verts)]) if verts else np.zeros(0, int)
+        )
         keep = np.array([arena.contains(v, self.clearance) for v in V], dtype=bool)
-        for k, p in enumerate(self.polys):
-            keep &= ~((owner != k) & p.contains(V, margin=1e-9))
+        if len(V):
+            inside = self._inside(V)  # (n, P)
+            inside[np.arange(len(V)), owner] = False
+            keep &= ~inside.any(axis=1)
         self.vertices = V[keep]
         nV = len(self.vertices)
         if nV:
@@ -121,8 +145,18 @@ class Router:
             self._next = np.zeros((0, 0), dtype=int)
         self._goal_cache: dict[tuple[float, float], tuple[FloatArray, NDArray[np.int64]]] = {}
 
+    def _depth(self, P: FloatArray) -> FloatArray:
+        """``c_f - n_f . p`` for points (n, 2): (n, P, F), all > 0 inside polygon P."""
+        return np.asarray(self._c[None] - np.einsum("pfd,nd->npf", self._n, P))
+
+    def _inside(self, P: FloatArray, tol: float = 1e-9) -> BoolArray:
+        """(n, P): point n strictly inside inflated obstacle P."""
+        if len(self.polys) == 0:
+            return np.zeros((len(P), 0), dtype=bool)
+        return np.asarray(np.all(self._depth(P) > tol, axis=2))
+
     def blocked(self, a: ArrayLike, b: ArrayLike, ignore_containing: bool = True) -> BoolArray:
-        """Whether each segment ``a[i]``–``b[i]`` crosses an inflated obstacle.
+        """Whether each segment ``a[i]``–``b[i]`` crosses an inflated obstacle's interior.
 
         With ``ignore_containing``, an obstacle that contains an end point of a segment (a robot pushed
         into the margin by noise, a goal on the margin) does not block that segment.
@@ -130,29 +164,38 @@ class Router:
         A = np.atleast_2d(np.asarray(a, dtype=float))
         B = np.atleast_2d(np.asarray(b, dtype=float))
         A, B = np.broadcast_arrays(A, B)
-        out = np.zeros(len(A), dtype=bool)
-        for p in self.polys:
-            hit = segments_cross_polygon(A, B, p)
-            if ignore_containing:
-                hit &= ~(p.contains(A, 1e-9) | p.contains(B, 1e-9))
-            out |= hit
-        return out
+        if len(self.polys) == 0 or len(A) == 0:
+            return np.zeros(len(A), dtype=bool)
+        num = self._depth(A)  # (S, P, F): inside face f at t iff num > den * t
+        den = np.einsum("pfd,sd->spf", self._n, B - A)
+        par = np.abs(den) < 1e-12
+        outside_par = np.any(par & (num <= 1e-9), axis=2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = num / np.where(par, 1.0, den)
+        t1 = np.minimum(1.0, np.where(~par & (den > 0), ratio, np.inf).min(axis=2))
+        t0 = np.maximum(0.0, np.where(~par & (den < 0), ratio, -np.inf).max(axis=2))
+        length = np.linalg.norm(B - A, axis=1)[:, None]
+        hit = ~outside_par & ((t1 - t0) * length > _PEN_TOL)
+        if ignore_containing:
+            hit &= ~(self._inside(A) | self._inside(B))
+        return np.asarray(hit.any(axis=1))
 
     def escape(self, points: ArrayLike) -> FloatArray:
         """Points (n, 2) pushed out of every inflated obstacle that contains them, to just outside
         its nearest face (a robot in an obstacle's margin first leaves it, then follows its path)."""
         P = np.array(np.atleast_2d(np.asarray(points, dtype=float)), copy=True)
+        if len(self.polys) == 0:
+            return P
         for _ in range(3):
-            moved = False
-            for p in self.polys:
-                depth = P @ p.normals.T - p.offsets  # (n, F), all < 0 inside
-                inside = np.all(depth < 0, axis=1)
-                if np.any(inside):
-                    f = np.argmax(depth[inside], axis=1)
-                    P[inside] += (-depth[inside, f] + 1e-6)[:, None] * p.normals[f]
-                    moved = True
-            if not moved:
+            depth = self._depth(P)  # (n, P, F)
+            inside = np.all(depth > 0, axis=2)  # (n, P)
+            if not inside.any():
                 break
+            n_i, p_i = np.nonzero(inside)
+            first = np.unique(n_i, return_index=True)[1]  # one polygon per point per round
+            n_i, p_i = n_i[first], p_i[first]
+            f = np.argmin(depth[n_i, p_i], axis=1)
+            P[n_i] += (depth[n_i, p_i, f] + 1e-6)[:, None] * self._n[p_i, f]
         return P
 
     def _goal_table(self, goal: FloatArray) -> tuple[FloatArray, NDArray[np.int64]]:
@@ -175,13 +218,24 @@ class Router:
         self._goal_cache[key] = res
         return res
 
+    def _first_vertex(self, P: FloatArray, G: FloatArray) -> tuple[NDArray[np.int64], FloatArray]:
+        """For points P (n, 2) with goals G (n, 2): the best first vertex and the geodesic length via it
+        (inf where no vertex leads to the goal)."""
+        n, nV = len(P), len(self.vertices)
+        Dg = np.stack([self._goal_table(g)[0] for g in G]) if n else np.zeros((0, nV))
+        vis = ~self.blocked(np.repeat(P, nV, axis=0), np.tile(self.vertices, (n, 1))).reshape(n, nV)
+        cost = np.where(vis, np.linalg.norm(P[:, None, :] - self.vertices[None], axis=2) + Dg, np.inf)
+        best = np.argmin(cost, axis=1).astype(np.int64)
+        return best, cost[np.arange(n), best]
+
     def waypoints(self, points: ArrayLike, goal: ArrayLike) -> tuple[FloatArray, FloatArray]:
-        """First waypoint towards ``goal`` and the geodesic distance to the goal, for each point.
+        """First waypoint towards the goal and the geodesic distance to it, for each point.
 
         Parameters
         ----------
         points : array_like, shape (n, 2)
-        goal : array_like, shape (2,)
+        goal : array_like, shape (2,) or (n, 2)
+            One goal for all points, or one per point.
 
         Returns
         -------
@@ -189,64 +243,63 @@ class Router:
             The goal where it is in sight, else the first vertex of the shortest path. Where the goal
             cannot be reached at all, the goal itself.
         remaining : ndarray, shape (n,)
-            Geodesic distance to the goal, m (straight-line distance where unreachable).
+            Geodesic distance to the goal, m (straight-line distance where unreachable). A point
+            inside an obstacle's margin is judged from its escape point (so that obstacle still blocks)
+            and keeps the target seen from there: it need not climb back out first.
         """
         P0 = np.atleast_2d(np.asarray(points, dtype=float))
         P = self.escape(P0)
-        g = np.asarray(goal, dtype=float).reshape(2)
         n = len(P)
-        direct = np.linalg.norm(P - g, axis=1)
-        goal_vis = ~self.blocked(P, np.repeat(g[None], n, axis=0))
-        targets = np.repeat(g[None], n, axis=0)
+        G = np.broadcast_to(np.asarray(goal, dtype=float), (n, 2))
+        direct = np.linalg.norm(P - G, axis=1)
+        goal_vis = ~self.blocked(P, G)
+        targets = np.array(G, copy=True)
         remaining = direct.copy()
-        nV = len(self.vertices)
         need = np.flatnonzero(~goal_vis)
-        if nV and len(need):
-            Dg, _ = self._goal_table(g)
-            Q = P[need]
-            qa = np.repeat(Q, nV, axis=0)
-            vb = np.tile(self.vertices, (len(Q), 1))
-            vis = ~self.blocked(qa, vb).reshape(len(Q), nV)
-            cost = np.where(vis, np.linalg.norm(Q[:, None, :] - self.vertices[None], axis=2) + Dg[None, :], np.inf)
-            best = np.argmin(cost, axis=1)
-            ok = np.isfinite(cost[np.arange(len(Q)), best])
+        if len(self.vertices) and len(need):
+            best, cost = self._first_vertex(P[need], G[need])
+            ok = np.isfinite(cost)
             targets[need[ok]] = self.vertices[best[ok]]
-            remaining[need[ok]] = cost[np.arange(len(Q)), best][ok]
-        # A point inside a margin is judged from its escape point (so the obstacle it is in still
-        # blocks), but keeps the target seen from there: it need not climb back out first.
+            remaining[need[ok]] = cost[ok]
         remaining += np.linalg.norm(P - P0, axis=1)
         return targets, remaining
 
-    def path(self, start: ArrayLike, goal: ArrayLike) -> FloatArray:
-        """Shortest obstacle-free polyline from ``start`` to ``goal``, shape (M, 2).
+    def paths(self, starts: ArrayLike, goals: ArrayLike) -> list[FloatArray]:
+        """Shortest obstacle-free polylines from each start (n, 2) to its goal (n, 2).
 
         A start inside an inflated obstacle first leaves it by the shortest way. Falls back to the
         straight segment when no path exists (a goal walled in).
         """
-        s0 = np.asarray(start, dtype=float).reshape(2)
-        s = self.escape(s0)[0]
-        g = np.asarray(goal, dtype=float).reshape(2)
-        head = [s0] if np.linalg.norm(s - s0) > 1e-9 else []
-        return np.array(head + list(self._path(s, g)))
+        S0 = np.atleast_2d(np.asarray(starts, dtype=float))
+        S = self.escape(S0)
+        n = len(S)
+        G = np.broadcast_to(np.asarray(goals, dtype=float), (n, 2))
+        direct = ~self.blocked(S, G)
+        out: list[FloatArray] = []
+        need = np.flatnonzero(~direct)
+        firsts: dict[int, tuple[int, float]] = {}
+        if len(self.vertices) and len(need):
+            best, cost = self._first_vertex(S[need], G[need])
+            firsts = {int(i): (int(b), float(c)) for i, b, c in zip(need, best, cost, strict=True)}
+        for i in range(n):
+            head = [S0[i]] if np.linalg.norm(S[i] - S0[i]) > 1e-9 else []
+            pts = [S[i]]
+            if i in firsts and np.isfinite(firsts[i][1]):
+                first = firsts[i][0]
+                _, exit_ = self._goal_table(G[i])
+                pts.append(self.vertices[first])
+                cur, last = first, int(exit_[first])
+                guard = 0
+                while cur != last and guard <= len(self.vertices):
+                    cur = int(self._next[cur, last])
+                    pts.append(self.vertices[cur])
+                    guard += 1
+            pts.append(np.array(G[i]))
+            out.append(np.array(head + pts))
+        return out
 
-    def _path(self, s: FloatArray, g: FloatArray) -> FloatArray:
-        if not self.blocked(s[None], g[None])[0]:
-            return np.array([s, g])
-        nV = len(self.vertices)
-        if nV == 0:
-            return np.array([s, g])
-        Dg, exit_ = self._goal_table(g)
-        vis = ~self.blocked(np.repeat(s[None], nV, axis=0), self.vertices)
-        cost = np.where(vis, np.linalg.norm(self.vertices - s, axis=1) + Dg, np.inf)
-        first = int(np.argmin(cost))
-        if not np.isfinite(cost[first]):
-            return np.array([s, g])
-        pts = [s, self.vertices[first]]
-        cur, last = first, int(exit_[first])
-        guard = 0
-        while cur != last and guard <= nV:
-            cur = int(self._next[cur, last])
-            pts.append(self.vertices[cur])
-            guard += 1
-        pts.append(g)
-        return np.array(pts)
+    def path(self, start: ArrayLike, goal: ArrayLike) -> FloatArray:
+        """Shortest obstacle-free polyline from ``start`` to ``goal``, shape (M, 2) (see :meth:`paths`)."""
+        return self.paths(
+            np.asarray(start, dtype=float).reshape(1, 2), np.asarray(goal, dtype=float).reshape(1, 2)
+        )[0]

@@ -40,6 +40,9 @@ strength up to the goal, so robots arrive instead of creeping. Terms:
 * C3 reference: ``w_ref sum_k ||p_k - ref_k||`` (``aux_norm_faces`` directions);
 * C4 leader: ``w_leader sum_k ||p_k^i - p_k^leader - r_lf^i||`` for every follower (``aux_norm_faces``).
 
+C3 and C4 may be summed over every ``aux_stride``-th step only, with their weights scaled by the
+stride: the same sums on a coarser grid, for fewer rows.
+
 *Obstacles* (seed eq. 24) on each obstacle pushed out by the robot radius plus a margin: for each
 *segment* ``p_k -> p_{k+1}``, binaries ``z_f`` with ``sum_f z_f >= 1`` and, for each face ``f``, both end
 points on its outer side: ``n_f . p_k >= c_f - M (1 - z_f)`` and the same for ``p_{k+1}``. A half-plane
@@ -144,6 +147,9 @@ class MilpProblem:
         Unit normals of the polygon circumscribing the separation disc.
     norm_faces, aux_norm_faces : int
         Directions of the polygonal norms of C1 and of C3/C4.
+    aux_stride : int
+        C3 and C4 are evaluated at every ``aux_stride``-th step with their weight multiplied by
+        ``aux_stride`` (a coarser quadrature of the same sums, fewer rows).
     decision_band : float
         Pruning band of rule 3, m.
     """
@@ -172,6 +178,7 @@ class MilpProblem:
     pair_soft: FloatArray
     norm_faces: int = 8
     aux_norm_faces: int = 4
+    aux_stride: int = 1
     decision_band: float = 0.15
 
     @property
@@ -201,13 +208,18 @@ class MilpProblem:
         }
         for name, (arr, shape) in want.items():
             if np.shape(arr) != shape:
-                raise ProblemDefinitionError(f"MilpProblem.{name} must have shape {shape}, got {np.shape(arr)}")
-            if name not in ("pair_dmin", "pair_soft") and not np.all(np.isfinite(np.asarray(arr, dtype=float))):
+                raise ProblemDefinitionError(
+                    f"MilpProblem.{name} must have shape {shape}, got {np.shape(arr)}"
+                )
+            if name not in ("pair_dmin", "pair_soft") and not np.all(
+                np.isfinite(np.asarray(arr, dtype=float))
+            ):
                 raise ProblemDefinitionError(f"MilpProblem.{name} contains NaN or infinite values")
-        O = len(self.obstacle_normals)
-        if self.obstacle_offsets.shape[:3] != (R, O, N):
+        n_obs = len(self.obstacle_normals)
+        if self.obstacle_offsets.shape[:3] != (R, n_obs, N):
             raise ProblemDefinitionError(
-                f"MilpProblem.obstacle_offsets must have shape ({R}, {O}, {N}, F), got {self.obstacle_offsets.shape}"
+                f"MilpProblem.obstacle_offsets must have shape ({R}, {n_obs}, {N}, F), "
+                f"got {self.obstacle_offsets.shape}"
             )
         if not (self.dt > 0 and self.v_max > 0 and self.omega_max > 0 and self.v_min <= 0):
             raise ProblemDefinitionError(
@@ -215,7 +227,9 @@ class MilpProblem:
                 f"v=[{self.v_min}, {self.v_max}], omega_max={self.omega_max}"
             )
         if not 0 <= self.leader < R:
-            raise ProblemDefinitionError(f"MilpProblem.leader must index one of {R} robots, got {self.leader}")
+            raise ProblemDefinitionError(
+                f"MilpProblem.leader must index one of {R} robots, got {self.leader}"
+            )
         if np.any(self.box_lo > self.box_hi + 1e-12):
             bad = np.argwhere(self.box_lo > self.box_hi + 1e-12)[0]
             raise ProblemDefinitionError(f"empty position box for robot {bad[0]} at step {bad[1]}")
@@ -263,8 +277,14 @@ class _Model:
         self._rlo: list[FloatArray] = []
         self._rhi: list[FloatArray] = []
 
-    def cols(self, shape: tuple[int, ...], lb: float | FloatArray, ub: float | FloatArray,
-             cost: float | FloatArray = 0.0, integer: bool = False) -> IntArray:
+    def cols(
+        self,
+        shape: tuple[int, ...],
+        lb: float | FloatArray,
+        ub: float | FloatArray,
+        cost: float | FloatArray = 0.0,
+        integer: bool = False,
+    ) -> IntArray:
         n = int(np.prod(shape))
         idx = np.arange(self.ncol, self.ncol + n, dtype=np.int64).reshape(shape)
         self.ncol += n
@@ -367,9 +387,12 @@ def _norm_term(
     u = U[ti, kj]  # (r, 2)
     cols = [np.stack([xc[ti], yc[ti]], axis=1) for xc, yc, _ in pos]
     vals = [np.stack([s * u[:, 0], s * u[:, 1]], axis=1) for _, _, s in pos]
-    m.rows(np.concatenate([*cols, T[ti][:, None]], axis=1),
-           np.concatenate([*vals, -np.ones((len(ti), 1))], axis=1),
-           -_INF, np.einsum("rd,rd->r", u, const[ti]))
+    m.rows(
+        np.concatenate([*cols, T[ti][:, None]], axis=1),
+        np.concatenate([*vals, -np.ones((len(ti), 1))], axis=1),
+        -_INF,
+        np.einsum("rd,rd->r", u, const[ti]),
+    )
 
 
 @dataclass
@@ -400,6 +423,7 @@ class _Disjunctions:
     hard_mu: list[IntArray] = field(default_factory=list)
     hard_lo: list[FloatArray] = field(default_factory=list)
     mu_ub: list[FloatArray] = field(default_factory=list)
+    mu_key: list[tuple[tuple[str, int, int], int]] = field(default_factory=list)  # (family key, segment)
     n_z: int = 0
     n_mu: int = 0
     n_groups: int = 0
@@ -423,6 +447,8 @@ def _add_disjunctions(
     prune: bool,
     band: float,
     what: str,
+    key: tuple[str, int, int] = ("", 0, 0),
+    unpruned: frozenset[tuple[tuple[str, int, int], int]] = frozenset(),
 ) -> None:
     """Disjunctions "some face f holds at both ends of segment k", k = 0..N-1.
 
@@ -431,7 +457,8 @@ def _add_disjunctions(
     (M, N+1) position columns. Faces: ``normals`` (F, 2), target offsets ``offsets`` (N, F) per
     segment, of which the last ``soft[k]`` metres (the safety margin) may be given up at a cost:
     face f holds at segment k when ``normals[f] . q + mu_k >= offsets[k, f]`` at both end points,
-    with ``0 <= mu_k <= soft[k]``.
+    with ``0 <= mu_k <= soft[k]``. ``key`` names the family; segments ``(key, k)`` in ``unpruned`` keep
+    every reachable face (pruning rule 3 off).
     """
     N = lo.shape[0] - 1
     F = normals.shape[0]
@@ -452,6 +479,9 @@ def _add_disjunctions(
         near = seg_possible & (seg_slack >= -band)
         use_near = ~clear & (near.sum(axis=1) >= 1)
         keep[use_near] = near[use_near]
+        for fk, k in unpruned:
+            if fk == key and 0 <= k < N:
+                keep[k] = seg_possible[k]
         keep &= seg_possible
     else:
         active = np.ones(N, dtype=bool)
@@ -470,9 +500,10 @@ def _add_disjunctions(
     mu_of_seg[seg_act] = D.n_mu + np.arange(len(seg_act))
     D.n_mu += len(seg_act)
     D.mu_ub.append(soft[seg_act].astype(float))
+    D.mu_key.extend((key, int(k)) for k in seg_act)
     single = nkeep[ks] == 1
     multi = ~single
-    D.n_linear += int(len(np.flatnonzero(active & (nkeep == 1))))
+    D.n_linear += len(np.flatnonzero(active & (nkeep == 1)))
     # least big-M per end point and face: c_kf - min over the box of n_f . q
     M_end = (np.maximum(c - mn[:-1], 0.0), np.maximum(c - mn[1:], 0.0))
     n_multi = int(multi.sum())
@@ -551,6 +582,7 @@ class _Layout:
     z_M: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
     z_mu: IntArray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     mu_ub: FloatArray = field(default_factory=lambda: np.zeros(0))
+    mu_key: list[tuple[tuple[str, int, int], int]] = field(default_factory=list)
     dyn_x: IntArray = field(default_factory=lambda: np.zeros((0, 0), dtype=np.int64))  # rows (R, N)
     dyn_y: IntArray = field(default_factory=lambda: np.zeros((0, 0), dtype=np.int64))
 
@@ -561,7 +593,11 @@ def _extract(sol: FloatArray, L: _Layout) -> tuple[FloatArray, FloatArray]:
     return states, inputs
 
 
-def build_model(problem: MilpProblem, prune: bool = True) -> tuple[_Model, _Layout, _Disjunctions]:
+def build_model(
+    problem: MilpProblem,
+    prune: bool = True,
+    unpruned: frozenset[tuple[tuple[str, int, int], int]] = frozenset(),
+) -> tuple[_Model, _Layout, _Disjunctions]:
     """The MILP of ``problem`` as a sparse model (see the module docstring for the formulation)."""
     problem.check()
     p = problem
@@ -591,49 +627,115 @@ def build_model(problem: MilpProblem, prune: bool = True) -> tuple[_Model, _Layo
     one = np.ones((R, N))
     rhs_x = (dt * vb * sb * pb).reshape(-1)
     rhs_y = (-dt * vb * cb * pb).reshape(-1)
-    rx = m.rows(np.stack([X[k1], X[k0], VP, VN, PHI[k0]], -1).reshape(-1, 5),
-           np.stack([one, -one, -dt * cb, dt * cb, dt * vb * sb], -1).reshape(-1, 5), rhs_x, rhs_x)
-    ry = m.rows(np.stack([Y[k1], Y[k0], VP, VN, PHI[k0]], -1).reshape(-1, 5),
-           np.stack([one, -one, -dt * sb, dt * sb, -dt * vb * cb], -1).reshape(-1, 5), rhs_y, rhs_y)
-    m.rows(np.stack([PHI[k1], PHI[k0], WP, WN], -1).reshape(-1, 4),
-           np.stack([one, -one, -dt * one, dt * one], -1).reshape(-1, 4), 0.0, 0.0)
+    rx = m.rows(
+        np.stack([X[k1], X[k0], VP, VN, PHI[k0]], -1).reshape(-1, 5),
+        np.stack([one, -one, -dt * cb, dt * cb, dt * vb * sb], -1).reshape(-1, 5),
+        rhs_x,
+        rhs_x,
+    )
+    ry = m.rows(
+        np.stack([Y[k1], Y[k0], VP, VN, PHI[k0]], -1).reshape(-1, 5),
+        np.stack([one, -one, -dt * sb, dt * sb, -dt * vb * cb], -1).reshape(-1, 5),
+        rhs_y,
+        rhs_y,
+    )
+    m.rows(
+        np.stack([PHI[k1], PHI[k0], WP, WN], -1).reshape(-1, 4),
+        np.stack([one, -one, -dt * one, dt * one], -1).reshape(-1, 4),
+        0.0,
+        0.0,
+    )
     # --- cost terms ------------------------------------------------------------------------------
     blo, bhi = p.box_lo[:, 1:], p.box_hi[:, 1:]
     xs, ys = X[k1].reshape(-1), Y[k1].reshape(-1)
     nxy = nom[:, 1:, :2].reshape(-1, 2)
-    for target, weight, faces in ((p.goal_targets, w_goal, p.norm_faces), (p.reference, w_ref, p.aux_norm_faces)):
-        tg = target.reshape(-1, 2)
-        _norm_term(m, [(xs, ys, 1.0)], tg, nxy - tg, blo.reshape(-1, 2) - tg, bhi.reshape(-1, 2) - tg,
-                   weight, faces)
+    tg = p.goal_targets.reshape(-1, 2)
+    _norm_term(
+        m,
+        [(xs, ys, 1.0)],
+        tg,
+        nxy - tg,
+        blo.reshape(-1, 2) - tg,
+        bhi.reshape(-1, 2) - tg,
+        w_goal,
+        p.norm_faces,
+    )
+    # C3 and C4 (the small seed weights) at every aux_stride-th step with the weight scaled to match.
+    ks = np.arange(p.aux_stride - 1, N, p.aux_stride)  # step indices 1..N -> columns ks + 1
+    w_aux = float(p.aux_stride)
+    rf = p.reference[:, ks].reshape(-1, 2)
+    xs_a, ys_a = X[:, ks + 1].reshape(-1), Y[:, ks + 1].reshape(-1)
+    nxy_a = nom[:, ks + 1, :2].reshape(-1, 2)
+    _norm_term(
+        m,
+        [(xs_a, ys_a, 1.0)],
+        rf,
+        nxy_a - rf,
+        p.box_lo[:, ks + 1].reshape(-1, 2) - rf,
+        p.box_hi[:, ks + 1].reshape(-1, 2) - rf,
+        w_ref * w_aux,
+        p.aux_norm_faces,
+    )
     fol = np.flatnonzero(p.followers)
     if w_leader > 0 and len(fol):
         Lr = p.leader
-        off = np.repeat(p.offsets[fol][:, None, :], N, axis=1).reshape(-1, 2)
-        xf, yf = X[fol][:, 1:].reshape(-1), Y[fol][:, 1:].reshape(-1)
-        xl = np.repeat(X[Lr : Lr + 1, 1:], len(fol), 0).reshape(-1)
-        yl = np.repeat(Y[Lr : Lr + 1, 1:], len(fol), 0).reshape(-1)
-        nom_e = (nom[fol, 1:, :2] - nom[Lr : Lr + 1, 1:, :2]).reshape(-1, 2) - off
-        e_lo = (p.box_lo[fol, 1:] - p.box_hi[Lr : Lr + 1, 1:]).reshape(-1, 2) - off
-        e_hi = (p.box_hi[fol, 1:] - p.box_lo[Lr : Lr + 1, 1:]).reshape(-1, 2) - off
-        _norm_term(m, [(xf, yf, 1.0), (xl, yl, -1.0)], off, nom_e, e_lo, e_hi, w_leader, p.aux_norm_faces)
+        K = len(ks)
+        off = np.repeat(p.offsets[fol][:, None, :], K, axis=1).reshape(-1, 2)
+        xf, yf = X[fol][:, ks + 1].reshape(-1), Y[fol][:, ks + 1].reshape(-1)
+        xl = np.repeat(X[Lr : Lr + 1, ks + 1], len(fol), 0).reshape(-1)
+        yl = np.repeat(Y[Lr : Lr + 1, ks + 1], len(fol), 0).reshape(-1)
+        nom_e = (nom[fol][:, ks + 1, :2] - nom[Lr : Lr + 1, ks + 1, :2]).reshape(-1, 2) - off
+        e_lo = (p.box_lo[fol][:, ks + 1] - p.box_hi[Lr : Lr + 1, ks + 1]).reshape(-1, 2) - off
+        e_hi = (p.box_hi[fol][:, ks + 1] - p.box_lo[Lr : Lr + 1, ks + 1]).reshape(-1, 2) - off
+        _norm_term(
+            m, [(xf, yf, 1.0), (xl, yl, -1.0)], off, nom_e, e_lo, e_hi, w_leader * w_aux, p.aux_norm_faces
+        )
     # --- disjunctions: obstacles and pairs -----------------------------------------------------
     D = _Disjunctions()
     one_sign = np.array([1.0])
     for r in range(R):
         for o, normals in enumerate(p.obstacle_normals):
             offs = p.obstacle_offsets[r, o, :, : normals.shape[0]]
-            _add_disjunctions(D, normals, offs, p.obstacle_soft[r, o], p.box_lo[r], p.box_hi[r], nom[r, :, :2], X[r : r + 1],
-                              Y[r : r + 1], one_sign, prune, p.decision_band, f"robot {r} / obstacle {o}")
+            _add_disjunctions(
+                D,
+                normals,
+                offs,
+                p.obstacle_soft[r, o],
+                p.box_lo[r],
+                p.box_hi[r],
+                nom[r, :, :2],
+                X[r : r + 1],
+                Y[r : r + 1],
+                one_sign,
+                prune,
+                p.decision_band,
+                f"robot {r} / obstacle {o}",
+                ("obstacle", r, o),
+                unpruned,
+            )
             if D.infeasible:
                 return m, _Layout(X, Y, PHI, VP, VN, WP, WN), D
     S = p.separation_normals
     pair_sign = np.array([1.0, -1.0])
     for i in range(R):
         for j in range(i + 1, R):
-            _add_disjunctions(D, S, np.repeat(p.pair_dmin[i, j][:, None], S.shape[0], 1), p.pair_soft[i, j],
-                              p.box_lo[i] - p.box_hi[j],
-                              p.box_hi[i] - p.box_lo[j], nom[i, :, :2] - nom[j, :, :2], np.stack([X[i], X[j]]),
-                              np.stack([Y[i], Y[j]]), pair_sign, prune, p.decision_band, f"robots {i} and {j}")
+            _add_disjunctions(
+                D,
+                S,
+                np.repeat(p.pair_dmin[i, j][:, None], S.shape[0], 1),
+                p.pair_soft[i, j],
+                p.box_lo[i] - p.box_hi[j],
+                p.box_hi[i] - p.box_lo[j],
+                nom[i, :, :2] - nom[j, :, :2],
+                np.stack([X[i], X[j]]),
+                np.stack([Y[i], Y[j]]),
+                pair_sign,
+                prune,
+                p.decision_band,
+                f"robots {i} and {j}",
+                ("pair", i, j),
+                unpruned,
+            )
             if D.infeasible:
                 return m, _Layout(X, Y, PHI, VP, VN, WP, WN), D
     layout = _Layout(X, Y, PHI, VP, VN, WP, WN)
@@ -643,26 +745,53 @@ def build_model(problem: MilpProblem, prune: bool = True) -> tuple[_Model, _Layo
         return m, layout, D
     MU = m.cols((D.n_mu,), 0.0, np.concatenate(D.mu_ub), _MARGIN_COST)
     for hc, hv, hm, hl in zip(D.hard_cols, D.hard_vals, D.hard_mu, D.hard_lo, strict=True):
-        m.rows(np.concatenate([hc, MU[hm][:, None]], 1), np.concatenate([hv, np.ones((len(hm), 1))], 1), hl, _INF)
+        m.rows(
+            np.concatenate([hc, MU[hm][:, None]], 1), np.concatenate([hv, np.ones((len(hm), 1))], 1), hl, _INF
+        )
     if D.n_z:
         Z = m.cols((D.n_z,), 0.0, 1.0, 0.0, integer=True)
         z_group = np.concatenate(D.z_group)
         z_rows = np.zeros((D.n_z, 2), dtype=np.int64)
         z_M = np.zeros((D.n_z, 2))
-        for rc, rv, rM, rz, rmu, rl, end in zip(D.rows_cols, D.rows_vals, D.rows_M, D.rows_z, D.rows_mu, D.rows_lo,
-                                                D.rows_end, strict=True):
+        for rc, rv, rM, rz, rmu, rl, end in zip(
+            D.rows_cols, D.rows_vals, D.rows_M, D.rows_z, D.rows_mu, D.rows_lo, D.rows_end, strict=True
+        ):
             # n . q - M z + mu >= c - M: inactive for z = 0, the face itself for z = 1
-            r0 = m.rows(np.concatenate([rc, Z[rz][:, None], MU[rmu][:, None]], 1),
-                        np.concatenate([rv, -rM[:, None], np.ones((len(rz), 1))], 1), rl, _INF)
+            r0 = m.rows(
+                np.concatenate([rc, Z[rz][:, None], MU[rmu][:, None]], 1),
+                np.concatenate([rv, -rM[:, None], np.ones((len(rz), 1))], 1),
+                rl,
+                _INF,
+            )
             z_rows[rz, end] = r0 + np.arange(len(rz))
             z_M[rz, end] = rM
         cols, vals = _sum_rows(Z, z_group, D.n_groups)
         m.rows(cols, vals, 1.0, _INF)
-        layout = _Layout(X, Y, PHI, VP, VN, WP, WN, Z, MU, z_group, np.concatenate(D.z_family),
-                         np.concatenate(D.z_seg), np.concatenate(D.z_face), np.concatenate(D.z_warm), z_rows, z_M,
-                         np.concatenate(D.z_mu), np.concatenate(D.mu_ub))
+        layout = _Layout(
+            X,
+            Y,
+            PHI,
+            VP,
+            VN,
+            WP,
+            WN,
+            Z,
+            MU,
+            z_group,
+            np.concatenate(D.z_family),
+            np.concatenate(D.z_seg),
+            np.concatenate(D.z_face),
+            np.concatenate(D.z_warm),
+            z_rows,
+            z_M,
+            np.concatenate(D.z_mu),
+            np.concatenate(D.mu_ub),
+            list(D.mu_key),
+        )
     else:
-        layout = _Layout(X, Y, PHI, VP, VN, WP, WN, SIG=MU, mu_ub=np.concatenate(D.mu_ub))
+        layout = _Layout(
+            X, Y, PHI, VP, VN, WP, WN, SIG=MU, mu_ub=np.concatenate(D.mu_ub), mu_key=list(D.mu_key)
+        )
     layout.dyn_x = rx + np.arange(R * N).reshape(R, N)
     layout.dyn_y = ry + np.arange(R * N).reshape(R, N)
     return m, layout, D
@@ -675,11 +804,12 @@ def _relinearise(h: highspy.Highs, L: _Layout, p: MilpProblem, phi: FloatArray, 
     dt = p.dt
     phi_bar = phi[:, :-1]
     cb, sb = np.cos(phi_bar), np.sin(phi_bar)
-    R, N = phi_bar.shape
+    _R, _N = phi_bar.shape
     rows_x, rows_y = L.dyn_x.reshape(-1), L.dyn_y.reshape(-1)
     vp, vn, ph = L.VP.reshape(-1), L.VN.reshape(-1), L.PHI[:, :-1].reshape(-1)
-    for r_x, r_y, c_vp, c_vn, c_ph, c, s_, v in zip(rows_x, rows_y, vp, vn, ph, cb.reshape(-1), sb.reshape(-1),
-                                                     v_bar.reshape(-1), strict=True):
+    for r_x, r_y, c_vp, c_vn, c_ph, c, s_, v in zip(
+        rows_x, rows_y, vp, vn, ph, cb.reshape(-1), sb.reshape(-1), v_bar.reshape(-1), strict=True
+    ):
         h.changeCoeff(int(r_x), int(c_vp), -dt * c)
         h.changeCoeff(int(r_x), int(c_vn), dt * c)
         h.changeCoeff(int(r_x), int(c_ph), dt * v * s_)
@@ -688,11 +818,15 @@ def _relinearise(h: highspy.Highs, L: _Layout, p: MilpProblem, phi: FloatArray, 
         h.changeCoeff(int(r_y), int(c_ph), -dt * v * c)
     rhs_x = (dt * v_bar * sb * phi_bar).reshape(-1)
     rhs_y = (-dt * v_bar * cb * phi_bar).reshape(-1)
-    h.changeRowsBounds(len(rows_x), rows_x.astype(np.int32), rhs_x, rhs_x)
-    h.changeRowsBounds(len(rows_y), rows_y.astype(np.int32), rhs_y, rhs_y)
+    h.changeRowsBounds(len(rows_x), rows_x.astype(np.int32), rhs_x, rhs_x)  # type: ignore[attr-defined]
+    h.changeRowsBounds(len(rows_y), rows_y.astype(np.int32), rhs_y, rhs_y)  # type: ignore[attr-defined]
     cols = L.PHI[:, 1:].reshape(-1)
-    h.changeColsBounds(len(cols), cols.astype(np.int32), (phi[:, 1:] - p.heading_trust).reshape(-1),
-                       (phi[:, 1:] + p.heading_trust).reshape(-1))
+    h.changeColsBounds(
+        len(cols),
+        cols.astype(np.int32),
+        (phi[:, 1:] - p.heading_trust).reshape(-1),
+        (phi[:, 1:] + p.heading_trust).reshape(-1),
+    )
 
 
 def model_error(p: MilpProblem, states: FloatArray, inputs: FloatArray) -> float:
@@ -725,8 +859,8 @@ class _FixedBinarySearch:
         self.row_lower = row_lower
         order = np.argsort(L.z_group, kind="stable")
         counts = np.bincount(L.z_group, minlength=n_groups)
-        self.members = np.split(order, np.cumsum(counts)[:-1])
-        first = np.array([mem[0] for mem in self.members])
+        self.members = np.split(order, np.cumsum(counts)[:-1]) if n_groups else []
+        first = np.array([mem[0] for mem in self.members], dtype=np.int64)
         self.group_family = L.z_family[first]
         self.group_seg = L.z_seg[first]
         self.by_family: dict[int, dict[int, int]] = {}
@@ -739,6 +873,7 @@ class _FixedBinarySearch:
         self.row_value: FloatArray | None = None
         self.lp_solves = 0
         self.lin: tuple[FloatArray, FloatArray] = (np.zeros((0, 0)), np.zeros((0, 0)))
+        self.unprune_needed: set[tuple[tuple[str, int, int], int]] = set()
 
     def set_assignment(self, assign: NDArray[np.int64]) -> None:
         z = np.zeros(self.nz)
@@ -780,13 +915,21 @@ class _FixedBinarySearch:
                 return False
             mu = self.sol[L.SIG]
             over = mu > L.mu_ub + 1e-7
+            # every violated disjunction is a candidate for a rebuild without pruning rule 3
+            self.unprune_needed |= {L.mu_key[i] for i in np.flatnonzero(over)}
+            linked = np.zeros(nmu, dtype=bool)
+            linked[L.z_mu] = True
             bad = np.unique(L.z_group[over[L.z_mu]])
-            if len(bad) == 0:
-                return self.solve()
+            if np.any(over & ~linked) or len(bad) == 0:
+                return False  # a single-face disjunction is violated: only a rebuild can help
             zv = np.zeros(self.nz)
             zv[self.assign] = 1.0
-            slack = (self.row_value[L.z_rows] - self.row_lower[L.z_rows] - mu[L.z_mu][:, None]
-                     - L.z_M * (1.0 - zv[:, None])).min(axis=1)
+            slack = (
+                self.row_value[L.z_rows]
+                - self.row_lower[L.z_rows]
+                - mu[L.z_mu][:, None]
+                - L.z_M * (1.0 - zv[:, None])
+            ).min(axis=1)
             assign = self.assign.copy()
             for g in bad:
                 mem = self.members[g]
@@ -908,6 +1051,7 @@ def solve_milp(
     scp_iterations: int = 2,
     scp_tolerance: float = 0.003,
     improve_max_solves: int = 12,
+    last_resort: bool = True,
 ) -> MilpSolution:
     """Build and solve one replan's MILP.
 
@@ -941,6 +1085,10 @@ def solve_milp(
         re-linearising stops, m.
     improve_max_solves : int
         LP solves the local search may make (it also stops at the time limit).
+    last_resort : bool
+        When the warm start cannot be repaired, let HiGHS branch-and-cut search for any feasible
+        point in the remaining time (False: report ``INFEASIBLE`` at once, so that the caller can
+        retry with less pruning).
 
     Returns
     -------
@@ -955,90 +1103,116 @@ def solve_milp(
     t_start = time.perf_counter()
     deadline = t_start + time_limit
     improve = Improve(improve)
-    m, L, D = build_model(problem, prune)
-    stats: dict[str, float] = {
-        "binaries_unpruned": float(D.n_unpruned),
-        "linear_disjunctions": float(D.n_linear),
-        "build_ms": (time.perf_counter() - t_start) * 1e3,
-        "rows": float(m.nrow),
-        "cols": float(m.ncol),
-        "binaries": float(D.n_z),
-        "lp_ms": 0.0,
-        "improve_ms": 0.0,
-        "warm_start": 0.0,
-        "lp_solves": 0.0,
-    }
-    if D.infeasible:
-        return MilpSolution(SolveStatus.INFEASIBLE, None, None, None, D.infeasible, stats)
-    lp, integ = m.highs_lp()
-    nz = D.n_z
-    h = highspy.Highs()
-    h.setOptionValue("output_flag", False)
-    h.setOptionValue("threads", int(threads))
-    h.setOptionValue("mip_rel_gap", float(mip_rel_gap))
-    h.setOptionValue("time_limit", max(1e-3, time_limit - (time.perf_counter() - t_start)))
-    h.passModel(lp)
 
     def left() -> float:
         return deadline - time.perf_counter()
+
+    unpruned: frozenset[tuple[tuple[str, int, int], int]] = frozenset()
+    lp_ms = 0.0
+    solves = 0
+    ok = False
+    search: _FixedBinarySearch | None = None
+    for rebuild in range(2):
+        t_b = time.perf_counter()
+        m, L, D = build_model(problem, prune, unpruned)
+        stats: dict[str, float] = {
+            "binaries_unpruned": float(D.n_unpruned),
+            "linear_disjunctions": float(D.n_linear),
+            "build_ms": (time.perf_counter() - t_b) * 1e3,
+            "rows": float(m.nrow),
+            "cols": float(m.ncol),
+            "binaries": float(D.n_z),
+            "improve_ms": 0.0,
+            "warm_start": 0.0,
+            "rebuilds": float(rebuild),
+        }
+        if D.infeasible:
+            return MilpSolution(SolveStatus.INFEASIBLE, None, None, None, D.infeasible, stats)
+        lp, _integ = m.highs_lp()
+        h = highspy.Highs()
+        h.setOptionValue("output_flag", False)
+        h.setOptionValue("threads", int(threads))
+        h.setOptionValue("mip_rel_gap", float(mip_rel_gap))
+        h.setOptionValue("time_limit", max(1e-3, left()))
+        h.passModel(lp)
+        if not warm_start and D.n_z:
+            break
+        t_lp = time.perf_counter()
+        search = _FixedBinarySearch(h, L, D.n_groups, np.asarray(lp.row_lower_, dtype=float))
+        search.lin = (problem.nominal_states[:, :, 2].copy(), problem.nominal_inputs[:, :, 0].copy())
+        search.set_assignment(search.warm_assignment())
+        ok = search.solve() or search.repair(rounds=3, deadline=deadline)
+        lp_ms += (time.perf_counter() - t_lp) * 1e3
+        solves += search.lp_solves
+        if ok or not search.unprune_needed or left() < 0.25 * time_limit:
+            break
+        # A face that pruning made the only choice cannot be satisfied: rebuild with those
+        # disjunctions (and their neighbours along the horizon) keeping every reachable face.
+        unpruned = frozenset(
+            unpruned | {(key, k + d) for key, k in search.unprune_needed for d in (-1, 0, 1)}
+        )
+    stats["lp_ms"] = lp_ms
+    earlier = solves - (search.lp_solves if search is not None else 0)  # solves of discarded builds
+    stats["lp_solves"] = float(solves)
+    nz = D.n_z
 
     def done(status: SolveStatus, sol: FloatArray, obj: float, msg: str) -> MilpSolution:
         st, inp = _extract(sol, L)
         return MilpSolution(status, st, inp, obj, msg, stats)
 
-    if nz == 0:
-        t_lp = time.perf_counter()
-        h.run()
-        stats["lp_ms"] = (time.perf_counter() - t_lp) * 1e3
-        stats["lp_solves"] = 1.0
-        if h.getModelStatus() == highspy.HighsModelStatus.kOptimal:
-            return done(SolveStatus.OPTIMAL, np.asarray(h.getSolution().col_value), float(
-                h.getInfo().objective_function_value), "LP (no binaries left after pruning)")
-        ms = h.getModelStatus()
-        status = SolveStatus.INFEASIBLE if ms == highspy.HighsModelStatus.kInfeasible else SolveStatus.NO_SOLUTION
-        return MilpSolution(status, None, None, None, f"LP: {h.modelStatusToString(ms)}", stats)
     Zc = L.Z.astype(np.int32)
     incumbent: FloatArray | None = None
     inc_obj = math.inf
-    search: _FixedBinarySearch | None = None
-    if warm_start:
-        t_lp = time.perf_counter()
-        search = _FixedBinarySearch(h, L, D.n_groups, np.asarray(lp.row_lower_, dtype=float))
-        search.lin = (problem.nominal_states[:, :, 2].copy(), problem.nominal_inputs[:, :, 0].copy())
-        search.set_assignment(search.warm_assignment())
-        ok = search.solve()
-        if not ok:
-            ok = search.repair(rounds=3, deadline=deadline)
-            stats["repaired"] = 1.0 if ok else 0.0
-        stats["lp_ms"] = (time.perf_counter() - t_lp) * 1e3
+    if search is not None:
         if ok and search.sol is not None:
+            stats["repaired"] = 1.0 if solves > 1 else 0.0
             stats["model_error_mm"] = 1e3 * search.refine(problem, scp_iterations, scp_tolerance, deadline)
             incumbent, inc_obj = search.sol.copy(), search.obj
             stats["warm_start"] = 1.0
+        elif not last_resort or nz == 0:
+            return MilpSolution(
+                SolveStatus.INFEASIBLE,
+                None,
+                None,
+                None,
+                "warm start infeasible and not repairable with the kept faces",
+                stats,
+            )
     t_imp = time.perf_counter()
     imp_deadline = deadline if improve_time_limit is None else min(deadline, t_imp + improve_time_limit)
     if search is not None and incumbent is not None and improve is not Improve.HIGHS:
-        proved = False
-        if improve is Improve.LOCAL:
+        proved = nz == 0
+        if improve is Improve.LOCAL and nz:
             obj0 = search.obj
             proved = search.local_search(imp_deadline, improve_max_solves)
             if search.obj < obj0:
-                stats["model_error_mm"] = 1e3 * search.refine(problem, scp_iterations, scp_tolerance, deadline)
+                stats["model_error_mm"] = 1e3 * search.refine(
+                    problem, scp_iterations, scp_tolerance, deadline
+                )
         stats["improve_ms"] = (time.perf_counter() - t_imp) * 1e3
-        stats["lp_solves"] = float(search.lp_solves)
+        stats["lp_solves"] = float(earlier + search.lp_solves)
         assert search.sol is not None
         if proved:
-            return done(SolveStatus.OPTIMAL, search.sol, search.obj, "optimal: no disjunction binding at the LP optimum")
-        return done(SolveStatus.FEASIBLE, search.sol, search.obj,
-                    f"feasible: {improve.value} improvement stopped ({search.lp_solves} LP solves)")
-    if search is not None:
-        stats["lp_solves"] = float(search.lp_solves)
+            why = (
+                "optimal: LP, no binaries left after pruning"
+                if nz == 0
+                else "optimal: no disjunction binding at the LP optimum"
+            )
+            return done(SolveStatus.OPTIMAL, search.sol, search.obj, why)
+        return done(
+            SolveStatus.FEASIBLE,
+            search.sol,
+            search.obj,
+            f"feasible: {improve.value} improvement stopped ({search.lp_solves} LP solves)",
+        )
     # HiGHS branch-and-cut: the improvement step, the baseline without warm start, or the last resort
     # when the warm start could not be repaired.
     if left() <= 1e-3:
         if incumbent is not None:
             return done(SolveStatus.FEASIBLE, incumbent, inc_obj, "warm-start LP (no time left)")
-        return MilpSolution(SolveStatus.NO_SOLUTION, None, None, None, "time limit before branch-and-cut", stats)
+        return MilpSolution(
+            SolveStatus.NO_SOLUTION, None, None, None, "time limit before branch-and-cut", stats
+        )
     h.changeColsBounds(nz, Zc, np.zeros(nz), np.ones(nz))
     h.changeColsIntegrality(nz, Zc, np.full(nz, highspy.HighsVarType.kInteger))
     if incumbent is not None:
@@ -1061,6 +1235,8 @@ def solve_milp(
             return done(SolveStatus.OPTIMAL, sol_v, obj, "MILP optimal (HiGHS)")
         return done(SolveStatus.FEASIBLE, sol_v, obj, f"HiGHS stopped: {h.modelStatusToString(ms)}")
     if incumbent is not None:
-        return done(SolveStatus.FEASIBLE, incumbent, inc_obj, f"HiGHS stopped ({h.modelStatusToString(ms)}); LP kept")
+        return done(
+            SolveStatus.FEASIBLE, incumbent, inc_obj, f"HiGHS stopped ({h.modelStatusToString(ms)}); LP kept"
+        )
     status = SolveStatus.INFEASIBLE if ms == highspy.HighsModelStatus.kInfeasible else SolveStatus.NO_SOLUTION
     return MilpSolution(status, None, None, None, f"MILP: {h.modelStatusToString(ms)}", stats)

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from .plotting import RunView, animate, plot_trajectories
-from .sim import SimResult, report_dict
+from .sim import SimResult
 
 
 def run_view(res: SimResult) -> RunView:
@@ -36,8 +36,9 @@ def run_view(res: SimResult) -> RunView:
     )
 
 
-def write_outputs(report: dict[str, Any], view: RunView | None, out: str | Path, png: bool = True,
-                  gif: bool = True) -> dict[str, Path]:
+def write_outputs(
+    report: dict[str, Any], view: RunView | None, out: str | Path, png: bool = True, gif: bool = True
+) -> dict[str, Path]:
     """Write ``report.json`` and (when a view is given) the PNG and GIF into ``out``; return their paths."""
     d = Path(out)
     d.mkdir(parents=True, exist_ok=True)
@@ -65,8 +66,10 @@ def summary_text(report: dict[str, Any]) -> str:
         f"{fmt_m(s['min_robot_distance_m'])} (d_min {report['d_min']:.3f} m)  collisions {s['collisions']}",
     ]
     if ms.get("median") is not None:
-        lines.append(f"  replans {s['replans']}: solve median {ms['median']:.1f} ms, p95 {ms['p95']:.1f} ms, "
-                     f"max {ms['max']:.1f} ms   statuses {s.get('status_counts', {})}")
+        lines.append(
+            f"  replans {s['replans']}: solve median {ms['median']:.1f} ms, p95 {ms['p95']:.1f} ms, "
+            f"max {ms['max']:.1f} ms   statuses {s.get('status_counts', {})}"
+        )
     return "\n".join(lines)
 
 

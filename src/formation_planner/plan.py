@@ -76,10 +76,14 @@ class Plan:
     def __post_init__(self) -> None:
         R = len(self.ids)
         if self.states.ndim != 3 or self.states.shape[0] != R or self.states.shape[2] != 3:
-            raise ProblemDefinitionError(f"plan states must have shape ({R}, N+1, 3), got {self.states.shape}")
+            raise ProblemDefinitionError(
+                f"plan states must have shape ({R}, N+1, 3), got {self.states.shape}"
+            )
         N = self.states.shape[1] - 1
         if self.inputs.shape != (R, N, 2):
-            raise ProblemDefinitionError(f"plan inputs must have shape ({R}, {N}, 2), got {self.inputs.shape}")
+            raise ProblemDefinitionError(
+                f"plan inputs must have shape ({R}, {N}, 2), got {self.inputs.shape}"
+            )
         if not (self.dt > 0 and math.isfinite(self.t0)):
             raise ProblemDefinitionError(f"plan needs dt > 0 and a finite t0, got dt={self.dt}, t0={self.t0}")
 
@@ -105,7 +109,7 @@ class Plan:
             return np.asarray(self.states[:, 0].copy())
         if s >= self.horizon:
             return np.asarray(self.states[:, -1].copy())
-        k = int(math.floor(s))
+        k = math.floor(s)
         f = s - k
         return np.asarray((1 - f) * self.states[:, k] + f * self.states[:, k + 1])
 
@@ -114,7 +118,7 @@ class Plan:
         s = (t - self.t0) / self.dt
         if s < 0 or s >= self.horizon:
             return np.zeros((len(self.ids), 2))
-        return np.asarray(self.inputs[:, int(math.floor(s))].copy())
+        return np.asarray(self.inputs[:, math.floor(s)].copy())
 
     def trimmed(self, t: float) -> Plan:
         """The plan with the whole steps that ended before ``t`` dropped, padded at rest.
@@ -124,7 +128,7 @@ class Plan:
         samples, and a plan that was collision-free between its samples would no longer be.
         """
         N = self.horizon
-        m = int(math.floor((t - self.t0) / self.dt + 1e-9))
+        m = math.floor((t - self.t0) / self.dt + 1e-9)
         m = min(max(m, 0), N)
         if m == 0:
             return self

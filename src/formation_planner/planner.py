@@ -118,40 +118,72 @@ class GuidedPlannerBase:
     def reset(self) -> None:
         self.last_plan = None
 
+    def _by_router(self) -> list[tuple[Router, NDArray[np.int64]]]:
+        """Robots grouped by their router (one per distinct radius)."""
+        groups: dict[float, list[int]] = {}
+        for r, rob in enumerate(self.scenario.robots):
+            groups.setdefault(rob.radius, []).append(r)
+        return [(self.router(rad), np.array(idx, dtype=np.int64)) for rad, idx in groups.items()]
+
     def reference(self, p0: FloatArray, dt: float, N: int, speed: float) -> FloatArray:
         """Reference positions (R, N, 2) at steps 1..N along each robot's shortest path to its goal."""
         out = np.empty((len(self.scenario.robots), N, 2))
         s = speed * dt * np.arange(1, N + 1)
-        for r, rob in enumerate(self.scenario.robots):
-            path = self.router(rob.radius).path(p0[r], rob.goal)
-            out[r] = sample_path(path, s)
+        goals = self.scenario.goals
+        for router, idx in self._by_router():
+            for r, path in zip(idx, router.paths(p0[idx], goals[idx]), strict=True):
+                out[r] = sample_path(path, np.asarray(s, dtype=np.float64))
         return out
 
+    def targets_and_remaining(self, points: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """C1 targets and geodesic distances to the goals for points (R, K, 2) of each robot.
+
+        The target is the goal, or the first waypoint towards it where an obstacle hides it.
+        """
+        R, K, _ = points.shape
+        targets = np.empty_like(points)
+        remaining = np.empty((R, K))
+        goals = self.scenario.goals
+        for router, idx in self._by_router():
+            P = points[idx].reshape(-1, 2)
+            G = np.repeat(goals[idx], K, axis=0)
+            t, rem = router.waypoints(P, G)
+            targets[idx] = t.reshape(len(idx), K, 2)
+            remaining[idx] = rem.reshape(len(idx), K)
+        return targets, remaining
+
     def goal_targets(self, nominal_xy: FloatArray) -> FloatArray:
-        """C1 targets (R, N, 2): the goal, or the first waypoint towards it where it is hidden."""
-        out = np.empty_like(nominal_xy)
-        for r, rob in enumerate(self.scenario.robots):
-            out[r], _ = self.router(rob.radius).waypoints(nominal_xy[r], rob.goal)
-        return out
+        """C1 targets (R, N, 2) for nominal positions (R, N, 2)."""
+        return self.targets_and_remaining(nominal_xy)[0]
 
     def remaining(self, points: FloatArray) -> FloatArray:
         """Geodesic distance to its goal from one point per robot (R, 2), m."""
-        out = np.empty(len(self.scenario.robots))
-        for r, rob in enumerate(self.scenario.robots):
-            out[r] = self.router(rob.radius).waypoints(points[r : r + 1], rob.goal)[1][0]
-        return out
+        return self.targets_and_remaining(points[:, None, :])[1][:, 0]
 
-    def fallback(self, t: float, x0: FloatArray, dt: float, N: int, t_start: float, why: str,
-                 stats: dict[str, float]) -> PlanResult:
+    def fallback(
+        self, t: float, x0: FloatArray, dt: float, N: int, t_start: float, why: str, stats: dict[str, float]
+    ) -> PlanResult:
         """The previous plan trimmed to ``t`` (FALLBACK) or, without one, hold in place (INFEASIBLE)."""
         if self.last_plan is not None and self.last_plan.ids == self.scenario.ids:
             plan = self.last_plan.trimmed(t)
             self.last_plan = plan
-            return PlanResult(PlanStatus.FALLBACK, plan, time.perf_counter() - t_start,
-                              f"fallback to the previous plan: {why}", None, stats)
+            return PlanResult(
+                PlanStatus.FALLBACK,
+                plan,
+                time.perf_counter() - t_start,
+                f"fallback to the previous plan: {why}",
+                None,
+                stats,
+            )
         plan = Plan.at_rest(self.scenario.ids, t, dt, N, x0)
-        return PlanResult(PlanStatus.INFEASIBLE, plan, time.perf_counter() - t_start,
-                          f"no safe plan, holding: {why}", None, stats)
+        return PlanResult(
+            PlanStatus.INFEASIBLE,
+            plan,
+            time.perf_counter() - t_start,
+            f"no safe plan, holding: {why}",
+            None,
+            stats,
+        )
 
 
 class MilpPlanner(GuidedPlannerBase):
@@ -215,7 +247,9 @@ class MilpPlanner(GuidedPlannerBase):
             # Linearised around a robot at rest, the model can only move it along its nominal heading;
             # a robot whose replayed plan makes clearly less progress than the turn-and-go rollout
             # along its shortest path takes that rollout as nominal instead.
-            stuck = self.remaining(nom_x[:, -1, :2]) - self.remaining(guide_x[:, -1, :2]) > s.nominal_switch
+            ends = np.stack([nom_x[:, -1, :2], guide_x[:, -1, :2]], axis=1)  # (R, 2, 2)
+            rem = self.targets_and_remaining(ends)[1]
+            stuck = rem[:, 0] - rem[:, 1] > s.nominal_switch
             nom_x[stuck] = guide_x[stuck]
             nom_u[stuck] = guide_u[stuck]
             stats_switch = float(np.sum(stuck))
@@ -229,15 +263,16 @@ class MilpPlanner(GuidedPlannerBase):
         # margin_ramp because near-term tracking error is small and a robot between two samples
         # cannot clear a full margin at once.
         obs = scen.obstacles
-        O = len(obs)
+        n_obs = len(obs)
         F_max = max((len(n) for n in self._obs_normals), default=1)
-        ramp = s.safety_margin * np.minimum(1.0, np.arange(N) * dt / max(s.margin_ramp, 1e-9))  # (N,)
-        offsets = np.full((R, O, N, F_max), np.nan)
-        soft = np.zeros((R, O, N))
+        grow = np.minimum(1.0, np.arange(N) * dt / max(s.margin_ramp, 1e-9))
+        ramp = s.hard_margin + (s.safety_margin - s.hard_margin) * grow  # (N,) margin targets
+        offsets = np.full((R, n_obs, N, F_max), np.nan)
+        soft = np.zeros((R, n_obs, N))
         clear_slack = np.zeros((R, N))
         for o, (nrm, sup) in enumerate(zip(self._obs_normals, self._obs_support, strict=True)):
             now = (x0[:, :2] @ nrm.T - sup).max(axis=1)  # face distance (R,)
-            hard = np.minimum(radii, now - s.recovery_tolerance)
+            hard = np.minimum(radii + s.hard_margin, now - s.recovery_tolerance)
             target = radii[:, None] + ramp[None, :]
             offsets[:, o, :, : len(nrm)] = sup[None, None, :] + target[:, :, None]
             soft[:, o] = target - hard[:, None]
@@ -248,10 +283,10 @@ class MilpPlanner(GuidedPlannerBase):
         for i in range(R):
             for j in range(i + 1, R):
                 now_ij = float((self._sep @ (x0[i, :2] - x0[j, :2])).max())
-                hard_ij = min(scen.d_min, now_ij - s.recovery_tolerance)
+                hard_ij = min(scen.d_min + 2 * s.hard_margin, now_ij - s.recovery_tolerance)
                 pair[i, j] = pair[j, i] = scen.d_min + 2 * ramp
                 pair_soft[i, j] = pair_soft[j, i] = scen.d_min + 2 * ramp - hard_ij
-                sep_slack[i, j] = sep_slack[j, i] = scen.d_min - hard_ij
+                sep_slack[i, j] = sep_slack[j, i] = max(scen.d_min - hard_ij, 0.0)
         ar = scen.arena
         infl = radii + s.safety_margin
         wall_now = np.minimum(x0[:, :2] - [ar.x_min, ar.y_min], [ar.x_max, ar.y_max] - x0[:, :2]).min(axis=1)
@@ -261,7 +296,9 @@ class MilpPlanner(GuidedPlannerBase):
         a_lo = np.minimum(a_lo, x0[:, :2])
         a_hi = np.maximum(a_hi, x0[:, :2])
         reach = lim.v_max * dt * np.arange(N + 1)
-        fol = np.array([r.id != scen.formation.leader and r.id in scen.formation.offsets for r in scen.robots])
+        fol = np.array(
+            [r.id != scen.formation.leader and r.id in scen.formation.offsets for r in scen.robots]
+        )
         off = np.array([scen.formation.offsets.get(r.id, (0.0, 0.0)) for r in scen.robots], dtype=float)
         leader = scen.ids.index(scen.formation.leader)
         w = scen.weights
@@ -273,8 +310,12 @@ class MilpPlanner(GuidedPlannerBase):
             if remaining <= 2e-3:
                 why = f"time limit {s.time_limit * 1e3:.0f} ms reached before attempt {attempt + 1}"
                 break
-            lo = np.maximum(np.maximum(nom_x[:, :, :2] - rho, x0[:, None, :2] - reach[None, :, None]), a_lo[:, None])
-            hi = np.minimum(np.minimum(nom_x[:, :, :2] + rho, x0[:, None, :2] + reach[None, :, None]), a_hi[:, None])
+            lo = np.maximum(
+                np.maximum(nom_x[:, :, :2] - rho, x0[:, None, :2] - reach[None, :, None]), a_lo[:, None]
+            )
+            hi = np.minimum(
+                np.minimum(nom_x[:, :, :2] + rho, x0[:, None, :2] + reach[None, :, None]), a_hi[:, None]
+            )
             empty = lo > hi
             if np.any(empty):  # nominal outside the arena or reach set: use reach set and arena only
                 lo2 = np.maximum(x0[:, None, :2] - reach[None, :, None], a_lo[:, None])
@@ -283,20 +324,53 @@ class MilpPlanner(GuidedPlannerBase):
                 hi = np.where(empty, hi2, hi)
             lo[:, 0] = hi[:, 0] = x0[:, :2]
             problem = MilpProblem(
-                dt=dt, x0=x0, nominal_states=nom_x, nominal_inputs=nom_u, goal_targets=targets, reference=ref,
-                leader=leader, offsets=off, followers=fol,
-                weights=(w.goal, w.smooth, w.ref, w.leader), v_min=lim.v_min, v_max=lim.v_max,
-                omega_max=lim.omega_max, box_lo=lo, box_hi=hi, heading_trust=s.heading_trust,
-                obstacle_normals=self._obs_normals, obstacle_offsets=offsets, pair_dmin=pair,
-                separation_normals=self._sep, obstacle_soft=soft, pair_soft=pair_soft, norm_faces=s.norm_faces, aux_norm_faces=s.aux_norm_faces,
+                dt=dt,
+                x0=x0,
+                nominal_states=nom_x,
+                nominal_inputs=nom_u,
+                goal_targets=targets,
+                reference=ref,
+                leader=leader,
+                offsets=off,
+                followers=fol,
+                weights=(w.goal, w.smooth, w.ref, w.leader),
+                v_min=lim.v_min,
+                v_max=lim.v_max,
+                omega_max=lim.omega_max,
+                box_lo=lo,
+                box_hi=hi,
+                heading_trust=s.heading_trust,
+                obstacle_normals=self._obs_normals,
+                obstacle_offsets=offsets,
+                pair_dmin=pair,
+                separation_normals=self._sep,
+                obstacle_soft=soft,
+                pair_soft=pair_soft,
+                norm_faces=s.norm_faces,
+                aux_norm_faces=s.aux_norm_faces,
+                aux_stride=s.aux_stride,
                 decision_band=band,
             )
             self.last_problem = problem
-            sol = solve_milp(problem, time_limit=remaining, improve=s.improve,
-                             improve_time_limit=s.improve_time_limit, warm_start=s.warm_start, prune=s.prune,
-                             threads=s.threads, scp_iterations=s.scp_iterations, scp_tolerance=s.scp_tolerance,
-                             improve_max_solves=s.improve_max_solves)
-            stats = {**sol.stats, "attempt": float(attempt + 1), "trust_region": rho, "nominal_switched": stats_switch}
+            sol = solve_milp(
+                problem,
+                time_limit=remaining,
+                improve=s.improve,
+                improve_time_limit=s.improve_time_limit,
+                warm_start=s.warm_start,
+                prune=s.prune,
+                threads=s.threads,
+                scp_iterations=s.scp_iterations,
+                scp_tolerance=s.scp_tolerance,
+                improve_max_solves=s.improve_max_solves,
+                last_resort=True,
+            )
+            stats = {
+                **sol.stats,
+                "attempt": float(attempt + 1),
+                "trust_region": rho,
+                "nominal_switched": stats_switch,
+            }
             if sol.states is not None and sol.inputs is not None:
                 # Prefer the exact (nonlinear Euler) rollout of the optimised inputs: it is what the
                 # robot will do, so a plan kept as a fallback stays dynamically feasible.
@@ -304,8 +378,16 @@ class MilpPlanner(GuidedPlannerBase):
                 chosen = None
                 for states in (exact, sol.states):
                     plan = Plan(scen.ids, float(t), dt, states, sol.inputs)
-                    bad = check_plan(plan, radii, obs, ar, scen.d_min, tol=1e-6, clearance_slack=clear_slack,
-                                     separation_slack=sep_slack)
+                    bad = check_plan(
+                        plan,
+                        radii,
+                        obs,
+                        ar,
+                        scen.d_min,
+                        tol=1e-6,
+                        clearance_slack=clear_slack,
+                        separation_slack=sep_slack,
+                    )
                     if not bad:
                         chosen = plan
                         break
@@ -315,7 +397,9 @@ class MilpPlanner(GuidedPlannerBase):
                     break
                 self.last_plan = chosen
                 status = PlanStatus.OPTIMAL if sol.status is SolveStatus.OPTIMAL else PlanStatus.FEASIBLE
-                return PlanResult(status, chosen, time.perf_counter() - t_start, sol.message, sol.objective, stats)
+                return PlanResult(
+                    status, chosen, time.perf_counter() - t_start, sol.message, sol.objective, stats
+                )
             why = sol.message
             if sol.status is not SolveStatus.INFEASIBLE:
                 break

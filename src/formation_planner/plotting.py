@@ -20,15 +20,16 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.animation import FuncAnimation, PillowWriter  # noqa: E402
-from matplotlib.collections import LineCollection  # noqa: E402
-from matplotlib.patches import Circle, Polygon, Rectangle  # noqa: E402
-from numpy.typing import NDArray  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.animation import FuncAnimation, PillowWriter
+from matplotlib.artist import Artist
+from matplotlib.collections import LineCollection
+from matplotlib.patches import Circle, Polygon, Rectangle
+from numpy.typing import NDArray
 
-from .geometry import ConvexPolygon  # noqa: E402
-from .scenario import Arena  # noqa: E402
+from .geometry import ConvexPolygon
+from .scenario import Arena
 
 FloatArray = NDArray[np.float64]
 
@@ -96,11 +97,11 @@ def plot_trajectories(v: RunView, path: str | Path) -> Path:
     t = v.times
     norm = plt.Normalize(float(t[0]), float(t[-1]) if t[-1] > t[0] else float(t[0]) + 1.0)
     lc_last = None
-    li = list(v.ids).index(v.leader) if v.leader in v.ids else None
+    li = list(v.ids).index(v.leader) if v.leader is not None and v.leader in v.ids else None
     for r, rid in enumerate(v.ids):
         xy = v.states[r, :, :2]
         seg = np.stack([xy[:-1], xy[1:]], axis=1)
-        lc = LineCollection(seg, cmap="viridis", norm=norm, lw=2.2)
+        lc = LineCollection(list(seg), cmap="viridis", norm=norm, lw=2.2)
         lc.set_array(0.5 * (t[:-1] + t[1:]))
         ax.add_collection(lc)
         lc_last = lc
@@ -108,14 +109,22 @@ def plot_trajectories(v: RunView, path: str | Path) -> Path:
         ax.add_patch(Circle(tuple(xy[0]), float(v.radii[r]), fc=cols[r], ec="black", alpha=0.8))
         ax.add_patch(Circle(tuple(v.goals[r]), float(v.radii[r]), fill=False, ec=cols[r], lw=1.5, ls="--"))
         ax.plot(*v.goals[r], marker="x", color=cols[r], ms=6)
-        ax.annotate(rid + (" (leader)" if r == li else ""), xy[0], xytext=(6, 6), textcoords="offset points",
-                    fontsize=8, color=cols[r])
+        ax.annotate(
+            rid + (" (leader)" if r == li else ""),
+            xy[0],
+            xytext=(6, 6),
+            textcoords="offset points",
+            fontsize=8,
+            color=cols[r],
+        )
     _formation_links(ax, v.states[:, 0, :2], li, color="black", lw=0.8, ls=":")
     _formation_links(ax, v.goals, li, color="black", lw=0.8, ls=":")
     if lc_last is not None:
         cb = fig.colorbar(lc_last, ax=ax, fraction=0.025, pad=0.01)
         cb.set_label("time [s]")
-    ax.set_title(v.title + "   (filled: start, dashed: goal, dashed outline: obstacle + robot radius)", fontsize=9)
+    ax.set_title(
+        v.title + "   (filled: start, dashed: goal, dashed outline: obstacle + robot radius)", fontsize=9
+    )
     fig.tight_layout()
     p = Path(path)
     fig.savefig(p)
@@ -132,7 +141,9 @@ def animate(v: RunView, path: str | Path, fps: int = 10, max_frames: int = 150, 
     fig, ax = plt.subplots(figsize=(9, 4.3), dpi=dpi)
     _draw_world(ax, v)
     cols = _colors(len(v.ids))
-    bodies = [ax.add_patch(Circle((0.0, 0.0), float(v.radii[r]), fc=cols[r], ec="black")) for r in range(len(v.ids))]
+    bodies = [Circle((0.0, 0.0), float(v.radii[r]), fc=cols[r], ec="black") for r in range(len(v.ids))]
+    for b in bodies:
+        ax.add_patch(b)
     heads = [ax.plot([], [], color="black", lw=1.5)[0] for _ in v.ids]
     trails = [ax.plot([], [], color=cols[r], lw=1.2)[0] for r in range(len(v.ids))]
     plan_lines = [ax.plot([], [], color=cols[r], lw=1.0, ls="--", alpha=0.8)[0] for r in range(len(v.ids))]
@@ -141,7 +152,7 @@ def animate(v: RunView, path: str | Path, fps: int = 10, max_frames: int = 150, 
     title = ax.set_title("")
     plan_t = np.array([p[0] for p in v.plans]) if v.plans else np.zeros(0)
 
-    def draw(f: int) -> list[object]:
+    def draw(f: int) -> list[Artist]:
         k = int(idx[f])
         for r in range(len(v.ids)):
             x, y, th = v.states[r, k]

@@ -182,7 +182,11 @@ def trajectory_figures(
     for r in range(R):
         A, B = P[r, :-1], P[r, 1:]
         for poly in obstacles:
-            d = segments_polygon_distance(A, B, poly) - rad[r] if T > 1 else signed_distance(P[r], poly) - rad[r]
+            d = (
+                segments_polygon_distance(A, B, poly) - rad[r]
+                if T > 1
+                else signed_distance(P[r], poly) - rad[r]
+            )
             min_clear = min(min_clear, float(d.min()))
             obs_coll += int(np.sum(d < -tol))
     lo = np.array([arena.x_min, arena.y_min])

@@ -67,7 +67,8 @@ class Arena:
     def contains(self, p: Sequence[float] | FloatArray, margin: float = 0.0) -> bool:
         """True when point ``p`` is at least ``margin`` inside every edge."""
         return bool(
-            self.x_min + margin <= p[0] <= self.x_max - margin and self.y_min + margin <= p[1] <= self.y_max - margin
+            self.x_min + margin <= p[0] <= self.x_max - margin
+            and self.y_min + margin <= p[1] <= self.y_max - margin
         )
 
     @property
@@ -180,7 +181,9 @@ class Scenario:
                 return r
         raise ScenarioError(f"unknown robot id {robot_id!r}; robots are {list(self.ids)}")
 
-    def with_goals(self, goals: Mapping[str, Sequence[float]], formation: Formation | None = None) -> Scenario:
+    def with_goals(
+        self, goals: Mapping[str, Sequence[float]], formation: Formation | None = None
+    ) -> Scenario:
         """A copy with new goals (and optionally a new formation), validated like a file's goals."""
         validate_goals(self, goals)
         robots = tuple(
@@ -204,7 +207,19 @@ class Scenario:
 
 
 _TOP_KEYS = frozenset(
-    {"name", "description", "arena", "robots", "obstacles", "formation", "weights", "limits", "d_min", "planner", "sim"}
+    {
+        "name",
+        "description",
+        "arena",
+        "robots",
+        "obstacles",
+        "formation",
+        "weights",
+        "limits",
+        "d_min",
+        "planner",
+        "sim",
+    }
 )
 
 
@@ -321,10 +336,13 @@ def _parse_formation(
         if not isinstance(offs, Mapping):
             raise ScenarioError(f"{where}.offsets must map robot ids to [dx, dy], got {offs!r}")
         offsets = {str(k): as_vector(v, f"{where}.offsets.{k}", 2) for k, v in offs.items()}
-        f = Formation(leader, MappingProxyType({k: (v[0], v[1]) for k, v in offsets.items()}))
+        pairs: dict[str, tuple[float, float]] = {k: (v[0], v[1]) for k, v in offsets.items()}
+        f = Formation(leader, MappingProxyType(pairs))
         _check_formation_ids(f, ids, where)
         if missing_goal:
-            raise ScenarioError(f"robots {missing_goal} have no goal (a goal is needed unless formation has a shape)")
+            raise ScenarioError(
+                f"robots {missing_goal} have no goal (a goal is needed unless formation has a shape)"
+            )
         return f, new_goals
     if "shape" in d:
         shape = d["shape"]
@@ -343,8 +361,13 @@ def _parse_formation(
             travel = centre - starts.mean(axis=0)
             heading = math.atan2(travel[1], travel[0]) if np.linalg.norm(travel) > 1e-9 else 0.0
         try:
-            slots = formation_slots(FormationShape(shape) if shape in [m.value for m in FormationShape] else shape,
-                                    len(robots), spacing, centre, heading)
+            slots = formation_slots(
+                FormationShape(shape) if shape in [m.value for m in FormationShape] else shape,
+                len(robots),
+                spacing,
+                centre,
+                heading,
+            )
         except ScenarioError as ex:
             raise ScenarioError(f"{where}: {ex}") from None
         if missing_goal:
@@ -361,19 +384,23 @@ def _parse_formation(
             assign = assign_slots(goals, slots)
             goals = slots[assign]
         li = ids.index(leader)
-        offsets = {
+        slot_offsets: dict[str, tuple[float, float]] = {
             rid: (float(goals[i][0] - goals[li][0]), float(goals[i][1] - goals[li][1]))
             for i, rid in enumerate(ids)
             if rid != leader
         }
-        return Formation(leader, MappingProxyType(offsets)), new_goals
+        return Formation(leader, MappingProxyType(slot_offsets)), new_goals
     if missing_goal:
-        raise ScenarioError(f"robots {missing_goal} have no goal (a goal is needed unless formation has a shape)")
+        raise ScenarioError(
+            f"robots {missing_goal} have no goal (a goal is needed unless formation has a shape)"
+        )
     g = {r["id"]: r["goal"] for r in robots}
-    offsets = {
-        rid: (g[rid][0] - g[leader][0], g[rid][1] - g[leader][1]) for rid in ids if rid != leader
+    rel: dict[str, tuple[float, float]] = {
+        rid: (float(g[rid][0] - g[leader][0]), float(g[rid][1] - g[leader][1]))
+        for rid in ids
+        if rid != leader
     }
-    return Formation(leader, MappingProxyType(offsets)), new_goals
+    return Formation(leader, MappingProxyType(rel)), new_goals
 
 
 def scenario_from_dict(data: Mapping[str, Any], default_name: str = "scenario") -> Scenario:
@@ -442,9 +469,9 @@ def scenario_from_dict(data: Mapping[str, Any], default_name: str = "scenario") 
         sim=sim,
         description=description,
     )
-    for i, r in enumerate(robot_objs):
-        _check_point(scen, r.start[:2], r.radius, f"robots[{i}].start")
-        _check_point(scen, r.goal, r.radius, f"robots[{i}].goal")
+    for i, rob in enumerate(robot_objs):
+        _check_point(scen, rob.start[:2], rob.radius, f"robots[{i}].start")
+        _check_point(scen, rob.goal, rob.radius, f"robots[{i}].goal")
     _check_spread(scen, scen.starts[:, :2], "start")
     _check_spread(scen, scen.goals, "goal")
     return scen
@@ -483,7 +510,8 @@ def _check_spread(scen: Scenario, pts: FloatArray, what: str) -> None:
             d = float(np.linalg.norm(pts[i] - pts[j]))
             if d < scen.d_min - 1e-9:
                 raise ScenarioError(
-                    f"robots {ids[i]!r} and {ids[j]!r} {what}s are {d:.3f} m apart, closer than d_min {scen.d_min} m"
+                    f"robots {ids[i]!r} and {ids[j]!r} {what}s are {d:.3f} m apart, "
+                    f"closer than d_min {scen.d_min} m"
                 )
 
 

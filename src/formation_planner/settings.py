@@ -40,6 +40,9 @@ class MilpSettings:
     safety_margin : float
         Extra clearance added to every obstacle inflation and to ``d_min`` while planning, m. It
         absorbs the tracking error of the real robot between plan samples.
+    hard_margin : float
+        The part of ``safety_margin`` that is a hard constraint (whenever the current pose allows it),
+        m; the rest is soft, penalised per metre given up.
     margin_ramp : float
         Time over which the safety margin grows from 0 to its full value along the plan, s: the
         tracking error a margin absorbs grows with prediction time, and a robot between two samples
@@ -79,6 +82,9 @@ class MilpSettings:
         replan; they keep the LP from exploiting the linearisation.
     scp_tolerance : float
         Model error at which re-linearising stops, m.
+    aux_stride : int
+        The reference (C3) and leader (C4) terms are summed over every ``aux_stride``-th step with
+        their weights multiplied by it: a coarser quadrature of the same sums, fewer LP rows.
     ref_speed_fraction : float
         Speed of the reference trajectory (seed C3) as a fraction of ``v_max``.
     improve : str
@@ -99,9 +105,10 @@ class MilpSettings:
     """
 
     dt: float = _f(0.2, gt=0.0, le=2.0)
-    horizon: int = field(default=16, metadata={"ge": 2, "le": 200})
-    time_limit: float = _f(0.075, gt=0.0)
+    horizon: int = field(default=14, metadata={"ge": 2, "le": 200})
+    time_limit: float = _f(0.065, gt=0.0)
     safety_margin: float = _f(0.015, ge=0.0, le=0.5)
+    hard_margin: float = _f(0.005, ge=0.0)
     margin_ramp: float = _f(0.6, ge=0.0)
     recovery_tolerance: float = _f(0.002, ge=0.0, le=0.05)
     nominal_switch: float = _f(0.3, ge=0.0)
@@ -109,26 +116,177 @@ class MilpSettings:
     trust_growth: float = _f(2.0, ge=1.0)
     trust_attempts: int = field(default=2, metadata={"ge": 1, "le": 10})
     heading_trust: float = _f(0.6, gt=0.0, le=3.2)
-    decision_band: float = _f(0.12, ge=0.0)
+    decision_band: float = _f(0.06, ge=0.0)
     bevel_angle: float = _f(0.7854, gt=0.05, le=3.2)
     separation_faces: int = field(default=8, metadata={"ge": 4, "le": 32})
     norm_faces: int = field(default=8, metadata={"ge": 4, "le": 64})
     aux_norm_faces: int = field(default=4, metadata={"ge": 4, "le": 64})
     scp_iterations: int = field(default=2, metadata={"ge": 0, "le": 20})
     scp_tolerance: float = _f(0.003, gt=0.0)
+    aux_stride: int = field(default=2, metadata={"ge": 1, "le": 10})
     ref_speed_fraction: float = _f(0.9, gt=0.0, le=1.0)
     improve: str = field(default="local", metadata={"choices": ("local", "highs", "none")})
-    improve_time_limit: float = _f(0.03, gt=0.0)
-    improve_max_solves: int = field(default=10, metadata={"ge": 0, "le": 1000})
+    improve_time_limit: float = _f(0.025, gt=0.0)
+    improve_max_solves: int = field(default=5, metadata={"ge": 0, "le": 1000})
     warm_start: bool = True
     prune: bool = True
     threads: int = field(default=1, metadata={"ge": 1, "le": 64})
 
     def validate(self, where: str) -> None:
+        if self.hard_margin > self.safety_margin:
+            raise ScenarioError(
+                f"{where}.hard_margin ({self.hard_margin} m) must not exceed "
+                f"safety_margin ({self.safety_margin} m)"
+            )
         if self.improve_time_limit > self.time_limit:
             raise ScenarioError(
                 f"{where}.improve_time_limit ({self.improve_time_limit} s) must not exceed "
                 f"time_limit ({self.time_limit} s)"
+            )
+
+
+@dataclass(frozen=True)
+class CcilqSettings:
+    """Receding-horizon CCILQ game planner settings (seed §2; see :mod:`formation_planner.ccilq`).
+
+    Attributes
+    ----------
+    dt : float
+        Plan step, s.
+    horizon : int
+        Plan length in steps (the plan covers ``horizon * dt`` seconds); at least 50 by default.
+    time_limit : float
+        Hard wall-clock budget of a warm-started replan, s. The planner returns within it (plus a few
+        ms to package the answer), falling back to the previous plan without a verified answer.
+    cold_time_limit : float
+        Budget of a cold solve (first replan, after a reset or a goal change), s.
+    max_iterations : int
+        Inner iLQ iterations of a cold solve, summed over the outer iterations.
+    warm_iterations : int
+        Inner iterations of a warm-started replan (the time limit may stop it sooner); a cap keeps
+        replans repeatable from run to run.
+    max_outer : int
+        Augmented-Lagrangian outer iterations per solve.
+    residual_tolerance : float
+        Largest tightened chance-constraint (and arena) residual of a converged solve, m.
+    step_tolerance : float
+        The inner loop has converged when the largest input change of an accepted step is below
+        this, in units of the limits (``|dv| / v_max`` and ``|domega| / omega_max``).
+    cost_tolerance : float
+        ... or when the merit falls by less than this fraction of its value.
+    al_penalty : float
+        Initial augmented-Lagrangian penalty ``mu``, cost units per m^2.
+    al_growth : float
+        ``mu`` is multiplied by this after an outer iteration whose largest residual did not fall
+        below ``al_decrease`` times the previous one.
+    al_decrease : float
+        Residual decrease that keeps ``mu`` unchanged (see ``al_growth``).
+    al_penalty_max : float
+        Upper bound of ``mu``.
+    noise_position : float
+        Standard deviation of the additive process noise of each position coordinate per step, m
+        (``W = diag(sp^2, sp^2, sh^2)`` per robot, seed eq. 5).
+    noise_heading : float
+        Standard deviation of the additive heading noise per step, rad.
+    epsilon : float
+        Allowed probability of violating an obstacle constraint at a step (seed eq. 7).
+    delta : float
+        Allowed probability of violating a robot-robot separation at a step (seed eq. 8).
+    safety_margin : float
+        Clearance added to the body radius and to ``d_min`` (per robot of a pair) while planning, m.
+    hard_margin : float
+        The part of ``safety_margin`` that is a hard constraint (whenever the current pose allows it),
+        m; the rest is soft, penalised per metre given up.
+    margin_ramp : float
+        Time over which the safety margin grows from 0 to its full value along the plan, s.
+    soft_weight : float
+        Penalty on the part of a margin that the current poses do not allow as a hard constraint,
+        per m^2 per step (a robot pushed into a margin by noise is pushed back out).
+    recovery_tolerance : float
+        A robot already closer than its clearance target must not get closer, up to this, m.
+    guide_margin : float
+        Extra inflation of the shortest-path guidance over the planning clearance, m: room for the
+        chance-constraint tightening so that the guidance's waypoints are reachable.
+    nominal_switch : float
+        A robot whose replayed previous plan ends this much farther (geodesically) from its goal
+        than a turn-and-go rollout along its shortest path takes the rollout as nominal, m.
+    aux_stride : int
+        The reference (C3) and leader (C4) terms are summed over every ``aux_stride``-th step with
+        their weights multiplied by it: a coarser quadrature of the same sums, fewer LP rows.
+    ref_speed_fraction : float
+        Speed of the reference trajectory (seed C3) as a fraction of ``v_max``.
+    heading_trust : float
+        Largest heading change of one inner step at any sample, rad (linearisation trust region).
+    position_trust : float
+        Largest position change of one inner step at any sample, m.
+    line_search : tuple of float
+        Step lengths tried on each inner step, largest first, evaluated in one batched rollout.
+    priority_ratio : float
+        Yielding weight between consecutive priority ranks (0 < r <= 1): in the trajectory-update QP a
+        robot of rank k moves at ``r**k`` times the cost of the first; a separation is owned by the
+        robot of lower priority, which yields (deadlock-free ordering, see the planner's notes).
+    priority_hysteresis : float
+        Robots swap priority ranks only when their remaining path lengths differ by more than this, m.
+    slack_weight : float
+        Linear penalty of the QP's per-constraint-group slack (keeps the QP feasible; any slack used
+        is reported as a residual), per m.
+    osqp_eps : float
+        Absolute and relative tolerance of OSQP.
+    osqp_max_iter : int
+        ADMM iterations per OSQP solve.
+    osqp_rho : float
+        Initial ADMM step of OSQP.
+    """
+
+    dt: float = _f(0.1, gt=0.0, le=1.0)
+    horizon: int = field(default=50, metadata={"ge": 2, "le": 400})
+    time_limit: float = _f(0.045, gt=0.0)
+    cold_time_limit: float = _f(1.0, gt=0.0)
+    max_iterations: int = field(default=80, metadata={"ge": 1, "le": 10000})
+    warm_iterations: int = field(default=6, metadata={"ge": 1, "le": 10000})
+    max_outer: int = field(default=6, metadata={"ge": 1, "le": 100})
+    residual_tolerance: float = _f(1e-3, gt=0.0)
+    step_tolerance: float = _f(2e-3, gt=0.0)
+    cost_tolerance: float = _f(1e-5, ge=0.0)
+    al_penalty: float = _f(100.0, gt=0.0)
+    al_growth: float = _f(10.0, ge=1.0)
+    al_decrease: float = _f(0.25, gt=0.0, le=1.0)
+    al_penalty_max: float = _f(1e6, gt=0.0)
+    noise_position: float = _f(0.002, ge=0.0, le=0.1)
+    noise_heading: float = _f(0.01, ge=0.0, le=1.0)
+    epsilon: float = _f(0.05, gt=0.0, lt=0.5)
+    delta: float = _f(0.05, gt=0.0, lt=0.5)
+    safety_margin: float = _f(0.015, ge=0.0, le=0.5)
+    margin_ramp: float = _f(0.5, ge=0.0)
+    soft_weight: float = _f(200.0, ge=0.0)
+    recovery_tolerance: float = _f(0.002, ge=0.0, le=0.05)
+    guide_margin: float = _f(0.015, ge=0.0, le=0.5)
+    nominal_switch: float = _f(0.3, ge=0.0)
+    aux_stride: int = field(default=2, metadata={"ge": 1, "le": 10})
+    ref_speed_fraction: float = _f(0.9, gt=0.0, le=1.0)
+    heading_trust: float = _f(1.0, gt=0.0, le=3.2)
+    position_trust: float = _f(0.5, gt=0.0)
+    line_search: tuple[float, ...] = field(default=(1.0, 0.5, 0.25, 0.1), metadata={"gt": 0.0, "le": 1.0})
+    priority_ratio: float = _f(0.1, gt=0.0, le=1.0)
+    priority_hysteresis: float = _f(0.3, ge=0.0)
+    slack_weight: float = _f(1e4, gt=0.0)
+    osqp_eps: float = _f(1e-4, gt=0.0)
+    osqp_max_iter: int = field(default=400, metadata={"ge": 10, "le": 100000})
+    osqp_rho: float = _f(0.1, gt=0.0)
+
+    def validate(self, where: str) -> None:
+        if self.time_limit > self.cold_time_limit:
+            raise ScenarioError(
+                f"{where}.time_limit ({self.time_limit} s) must not exceed cold_time_limit ({self.cold_time_limit} s)"
+            )
+        if not self.line_search:
+            raise ScenarioError(f"{where}.line_search must list at least one step length, got []")
+        if list(self.line_search) != sorted(self.line_search, reverse=True):
+            raise ScenarioError(f"{where}.line_search must be decreasing, got {list(self.line_search)}")
+        if self.warm_iterations > self.max_iterations:
+            raise ScenarioError(
+                f"{where}.warm_iterations ({self.warm_iterations}) must not exceed max_iterations "
+                f"({self.max_iterations})"
             )
 
 
@@ -138,6 +296,7 @@ class PlannerSettings:
 
     kind: PlannerKind = PlannerKind.MILP
     milp: MilpSettings = field(default_factory=MilpSettings)
+    ccilq: CcilqSettings = field(default_factory=CcilqSettings)
 
 
 @dataclass(frozen=True)

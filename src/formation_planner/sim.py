@@ -161,8 +161,8 @@ def simulate(
     R = len(scenario.robots)
     t_max = s.t_max if s.t_max is not None else plan_duration_hint(scenario)
     state = scenario.starts.copy()
-    steps_per_replan = max(1, int(round(s.replan_period / s.step)))
-    steps_per_sample = max(1, int(round(s.sample_period / s.step)))
+    steps_per_replan = max(1, round(s.replan_period / s.step))
+    steps_per_sample = max(1, round(s.sample_period / s.step))
     times: list[float] = [0.0]
     samples: list[FloatArray] = [state.copy()]
     replans: list[ReplanRecord] = []
@@ -170,7 +170,7 @@ def simulate(
     plan: Plan | None = None
     bar = _Progress(t_max, progress)
     wall0 = time.perf_counter()
-    n_steps = int(math.ceil(t_max / s.step))
+    n_steps = math.ceil(t_max / s.step)
     reached = False
     i = 0
     for i in range(n_steps):
@@ -195,7 +195,9 @@ def simulate(
             v[r], w[r] = tracking_command(measured[r], ref, vr, wr, g, lim)
         state = integrate_exact(state, v, w, s.step)
         if s.process_noise > 0:
-            state[:, :2] += rng.normal(0.0, s.process_noise * math.sqrt(s.step), (R, 2)) * (np.abs(v) > 0)[:, None]
+            state[:, :2] += (
+                rng.normal(0.0, s.process_noise * math.sqrt(s.step), (R, 2)) * (np.abs(v) > 0)[:, None]
+            )
         done = np.linalg.norm(state[:, :2] - goals, axis=1) < s.goal_tolerance
         if (i + 1) % steps_per_sample == 0 or bool(np.all(done)):
             times.append((i + 1) * s.step)
@@ -207,7 +209,9 @@ def simulate(
     bar.close()
     T = np.array(times)
     X = np.stack(samples, axis=1)
-    fig = trajectory_figures(T, X[:, :, :2], scenario.radii, scenario.obstacles, scenario.arena, scenario.d_min)
+    fig = trajectory_figures(
+        T, X[:, :, :2], scenario.radii, scenario.obstacles, scenario.arena, scenario.d_min
+    )
     return SimResult(
         scenario=scenario,
         planner=pl.kind,
@@ -229,12 +233,16 @@ def summary_dict(res: SimResult) -> dict[str, Any]:
     return {
         "reached": bool(res.reached),
         "t_end_s": round(res.t_end, 3),
-        "final_goal_error_m": {r.id: round(float(e), 4) for r, e in zip(res.scenario.robots, res.final_errors,
-                                                                           strict=True)},
+        "final_goal_error_m": {
+            r.id: round(float(e), 4) for r, e in zip(res.scenario.robots, res.final_errors, strict=True)
+        },
         "max_final_goal_error_m": round(float(res.final_errors.max()), 4),
-        "min_obstacle_clearance_m": round(f.min_obstacle_clearance_m, 4) if math.isfinite(
-            f.min_obstacle_clearance_m) else None,
-        "min_robot_distance_m": round(f.min_robot_distance_m, 4) if math.isfinite(f.min_robot_distance_m) else None,
+        "min_obstacle_clearance_m": round(f.min_obstacle_clearance_m, 4)
+        if math.isfinite(f.min_obstacle_clearance_m)
+        else None,
+        "min_robot_distance_m": round(f.min_robot_distance_m, 4)
+        if math.isfinite(f.min_robot_distance_m)
+        else None,
         "obstacle_collisions": f.obstacle_collisions,
         "robot_collisions": f.robot_collisions,
         "arena_exits": f.arena_exits,
@@ -256,13 +264,15 @@ def report_dict(res: SimResult) -> dict[str, Any]:
     robots = []
     for r, rob in enumerate(scen.robots):
         traj = np.column_stack([res.times, res.states[r]])
-        robots.append({
-            "id": rob.id,
-            "radius": rob.radius,
-            "start": [float(v) for v in rob.start],
-            "goal": [float(rob.goal[0]), float(rob.goal[1])],
-            "trajectory": np.round(traj, 5).tolist(),
-        })
+        robots.append(
+            {
+                "id": rob.id,
+                "radius": rob.radius,
+                "start": [float(v) for v in rob.start],
+                "goal": [float(rob.goal[0]), float(rob.goal[1])],
+                "trajectory": np.round(traj, 5).tolist(),
+            }
+        )
     a = scen.arena
     return {
         "scenario": scen.name,
@@ -270,9 +280,15 @@ def report_dict(res: SimResult) -> dict[str, Any]:
         "dt": res.dt,
         "d_min": scen.d_min,
         "arena": {"x": [a.x_min, a.x_max], "y": [a.y_min, a.y_max]},
-        "formation": {"leader": scen.formation.leader, "offsets": {k: list(v) for k, v in scen.formation.offsets.items()}},
+        "formation": {
+            "leader": scen.formation.leader,
+            "offsets": {k: list(v) for k, v in scen.formation.offsets.items()},
+        },
         "robots": robots,
         "obstacles": [np.round(o.vertices, 6).tolist() for o in scen.obstacles],
-        "replans": [{"t": round(r.t, 4), "solve_ms": round(r.solve_ms, 3), "status": r.status.value} for r in res.replans],
+        "replans": [
+            {"t": round(r.t, 4), "solve_ms": round(r.solve_ms, 3), "status": r.status.value}
+            for r in res.replans
+        ],
         "summary": summary_dict(res),
     }

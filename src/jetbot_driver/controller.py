@@ -148,7 +148,9 @@ def tracking_command(
     return saturate(v, omega, limits)
 
 
-def reference_at(times: FloatArray, states: FloatArray, inputs: FloatArray, t: float) -> tuple[FloatArray, float, float]:
+def reference_at(
+    times: FloatArray, states: FloatArray, inputs: FloatArray, t: float
+) -> tuple[FloatArray, float, float]:
     """Reference pose (3,), ``v_ref`` and ``omega_ref`` of one robot's plan at time ``t``.
 
     Parameters
@@ -167,8 +169,10 @@ def reference_at(times: FloatArray, states: FloatArray, inputs: FloatArray, t: f
     if n == 0:
         raise ValueError("a plan needs at least one sample")
     if t <= times[0]:
-        return np.asarray(states[0], dtype=float).copy(), float(inputs[0, 0]) if len(inputs) else 0.0, (
-            float(inputs[0, 1]) if len(inputs) else 0.0
+        return (
+            np.asarray(states[0], dtype=float).copy(),
+            float(inputs[0, 0]) if len(inputs) else 0.0,
+            (float(inputs[0, 1]) if len(inputs) else 0.0),
         )
     if t >= times[-1] or n == 1:
         return np.asarray(states[-1], dtype=float).copy(), 0.0, 0.0

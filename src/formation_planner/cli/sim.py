@@ -21,9 +21,15 @@ from ..sim import report_dict, simulate
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="formation-sim", description=__doc__.splitlines()[0])
     p.add_argument("scenario", help="scenario YAML (config/scenarios/*.yaml)")
-    p.add_argument("--planner", choices=[k.value for k in PlannerKind], default=None,
-                   help="planner kind (default: the scenario's planner.kind)")
-    p.add_argument("--out", required=True, help="output directory for report.json, trajectories.png, animation.gif")
+    p.add_argument(
+        "--planner",
+        choices=[k.value for k in PlannerKind],
+        default=None,
+        help="planner kind (default: the scenario's planner.kind)",
+    )
+    p.add_argument(
+        "--out", required=True, help="output directory for report.json, trajectories.png, animation.gif"
+    )
     p.add_argument("--t-max", type=float, default=None, help="time limit of the run, s")
     p.add_argument("--pose-noise", type=float, default=None, help="measured position noise (std), m")
     p.add_argument("--process-noise", type=float, default=None, help="process noise, m/sqrt(s)")
@@ -38,8 +44,16 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         scen = load_scenario(args.scenario)
-        over = {k: v for k, v in (("t_max", args.t_max), ("pose_noise", args.pose_noise),
-                                  ("process_noise", args.process_noise), ("seed", args.seed)) if v is not None}
+        over = {
+            k: v
+            for k, v in (
+                ("t_max", args.t_max),
+                ("pose_noise", args.pose_noise),
+                ("process_noise", args.process_noise),
+                ("seed", args.seed),
+            )
+            if v is not None
+        }
         sim_settings = dataclasses.replace(scen.sim, **over) if over else scen.sim
         sim_settings.validate("sim")
         planner = make_planner(scen, args.planner)
@@ -50,8 +64,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"formation-sim: {ex}", file=sys.stderr)
         return 2
     print(summary_text(report))
-    print(f"  wrote {args.out}/report.json" + ("" if args.no_png else ", trajectories.png")
-          + ("" if args.no_gif else ", animation.gif"))
+    print(
+        f"  wrote {args.out}/report.json"
+        + ("" if args.no_png else ", trajectories.png")
+        + ("" if args.no_gif else ", animation.gif")
+    )
     s = report["summary"]
     return 0 if s["reached"] and s["collisions"] == 0 else 1
 

@@ -1,0 +1,1 @@
+"""Multi-robot formation planning: scenario model, MILP and CCILQ planners, closed-loop simulator."""

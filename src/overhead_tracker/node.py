@@ -1,0 +1,386 @@
+"""The live tracker as an rclpy node (this module and the entry script are the only ones importing rclpy).
+
+Topics (names from :mod:`formation_msgs_py.names`, relative so that ``-r __ns:=/lab`` moves them all):
+
+=================================  ==========================  ======================================
+topic                              type                        direction
+=================================  ==========================  ======================================
+``<id>/pose``                      geometry_msgs/PoseStamped   published for robots seen in a frame,
+                                                               frame ``world``, stamped at capture
+``tracker/status``                 std_msgs/String (JSON)      published every frame + heartbeat
+``tracker/image``                  sensor_msgs/Image (bgr8)    published if ``publish_image``
+``<id>/ground_truth``              geometry_msgs/PoseStamped   subscribed (``source=synthetic``)
+``image_topic`` parameter          sensor_msgs/Image           subscribed (``source=topic``)
+=================================  ==========================  ======================================
+
+Publishers use the QoS of ``names`` (poses best effort, status reliable + transient local, image best
+effort); subscriptions use the same settings with VOLATILE durability, which matches any publisher.
+
+Threads: detection runs in its own thread (:meth:`TrackerNode._run`), which reads the source,
+tracks and publishes; subscription callbacks only hand data over (newest wins), and the heartbeat
+timer has its own callback group, so neither ever waits for a detection. A robot that is not seen in
+a frame gets no pose for that frame (never a stale one) and is listed as missing in the status.
+
+Entry points
+------------
+:class:`TrackerNode`
+    ``TrackerNode(namespace="", parameter_overrides=None)``; its parameters are the fields of
+    :class:`~overhead_tracker.live_config.LiveConfig`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import math
+import threading
+import time
+from typing import Any
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import PoseStamped
+from rcl_interfaces.msg import ParameterDescriptor
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import Image
+from std_msgs.msg import String
+
+from formation_msgs_py import names
+from formation_msgs_py.qos import profile
+
+from .calibration import load_camera_pose
+from .exceptions import ConfigError, ImageError, TrackerError
+from .inputs import Inputs, load_inputs
+from .live_config import LiveConfig, SourceKind, required_file, resolve_file
+from .overlay import draw_tracking
+from .render import SceneRenderer
+from .rosimage import image_from_fields, image_to_fields
+from .settings import ImageEffects
+from .sources import (
+    Frame,
+    FrameSource,
+    ImageFolderSource,
+    LatestFrameSlot,
+    ReconnectSettings,
+    SyntheticCamera,
+    VideoCaptureSource,
+)
+from .status import RateMeter, RollingStats, frame_status, heartbeat_status
+from .tracker import Tracker
+
+#: Node name (the namespace comes from the constructor or ``-r __ns:=...``).
+NODE_NAME = "overhead_tracker"
+
+
+def _stamp(ns: int) -> Time:
+    return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
+
+
+def yaw_from_quaternion(x: float, y: float, z: float, w: float) -> float:
+    """Heading (rotation about z) of a quaternion, rad."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+class TrackerNode(Node):
+    """Overhead-camera tracker node.
+
+    Parameters
+    ----------
+    namespace : str
+        Node namespace ('' for the global one; ``-r __ns:=...`` overrides it).
+    parameter_overrides : list of rclpy Parameter, optional
+        Parameter values (tests); otherwise ``--ros-args -p`` / ``--params-file``.
+    **kwargs
+        Passed to ``rclpy.node.Node`` (e.g. ``context``).
+
+    Raises
+    ------
+    TrackerError
+        For bad parameters or input files (one-line message naming the parameter or key).
+    """
+
+    def __init__(
+        self, namespace: str = "", parameter_overrides: list[Parameter] | None = None, **kwargs: Any
+    ) -> None:
+        super().__init__(NODE_NAME, namespace=namespace, parameter_overrides=parameter_overrides, **kwargs)
+        self.config = self._read_parameters()
+        cfg = self.config
+        kind = cfg.kind
+        synthetic = kind is SourceKind.SYNTHETIC
+        self.inputs: Inputs = load_inputs(
+            required_file(cfg.camera_file, "camera_synthetic.yaml", "camera_file"),
+            required_file(cfg.arena_file, "arena.yaml", "arena_file"),
+            resolve_file(cfg.robots_file, "robots.yaml", "robots_file"),
+            resolve_file(cfg.calibration_file, None, "calibration_file"),
+            resolve_file(cfg.settings_file, None, "settings_file"),
+            cfg.robots,
+        )
+        inp = self.inputs
+        s = inp.settings
+        self.robot_ids = inp.robots.ids
+        self.tracker = Tracker(
+            inp.camera, inp.arena, inp.robots, inp.camera_pose, None, s.detector, s.calibration, s.tracker
+        )
+        self._sizes = {r.robot_id: r.marker_size_m for r in inp.robots.robots}
+        self._heights = {r.robot_id: r.marker_height_m for r in inp.robots.robots}
+
+        self._cb_io = ReentrantCallbackGroup()
+        self._cb_timer = MutuallyExclusiveCallbackGroup()
+        self._pose_pubs = {
+            rid: self.create_publisher(
+                PoseStamped, names.relative(names.pose_topic(rid)), profile(names.POSE_QOS)
+            )
+            for rid in self.robot_ids
+        }
+        self._status_pub = self.create_publisher(
+            String, names.relative(names.TRACKER_STATUS_TOPIC), profile(names.STATUS_QOS)
+        )
+        self._image_pub = (
+            self.create_publisher(Image, names.relative(names.TRACKER_IMAGE_TOPIC), profile(names.IMAGE_QOS))
+            if cfg.publish_image
+            else None
+        )
+
+        self.source: FrameSource = self._make_source(kind)
+        self._rate = RateMeter()
+        self._latency = RollingStats()
+        self._processing = RollingStats()
+        self._last_status_s = time.monotonic()
+        self._last_frame_s: float | None = None
+        self._last_image_s = -math.inf
+        self._floor_errors: tuple[Any, int] | None = None  # (PoseErrors, frame count when measured)
+        self._frames = 0
+        self._status_lock = threading.Lock()
+        self._stop = threading.Event()
+        self._heartbeat = self.create_timer(cfg.heartbeat_period_s / 2.0, self._on_heartbeat, self._cb_timer)
+        self._worker = threading.Thread(target=self._run, name="overhead_tracker_detection", daemon=True)
+        self._worker.start()
+        self.get_logger().info(
+            f"tracking {list(self.robot_ids)} from source={cfg.source} "
+            f"(camera {inp.camera.name} {inp.camera.width_px}x{inp.camera.height_px}, camera pose: "
+            f"{'fixed' if inp.camera_pose is not None else 'solved from floor markers'}"
+            f"{', synthetic' if synthetic else ''})"
+        )
+
+    # -- setup ----------------------------------------------------------------------------------------
+
+    def _read_parameters(self) -> LiveConfig:
+        values: dict[str, Any] = {}
+        defaults = LiveConfig()
+        for f in dataclasses.fields(LiveConfig):
+            tp = LiveConfig.parameter_types()[f.name]
+            desc = ParameterDescriptor(description=f.metadata.get("description", ""))
+            if tp is tuple:
+                p = self.declare_parameter(f.name, Parameter.Type.STRING_ARRAY, desc)
+                values[f.name] = tuple(str(x) for x in (p.value or ()))
+                continue
+            p = self.declare_parameter(f.name, getattr(defaults, f.name), desc)
+            v = p.value
+            if tp is float and isinstance(v, int) and not isinstance(v, bool):
+                v = float(v)
+            if not isinstance(v, tp) or (tp is not bool and isinstance(v, bool)):
+                raise ConfigError(f"parameter {f.name} must be a {tp.__name__}, got {v!r}")
+            values[f.name] = v
+        cfg = LiveConfig(**values)
+        cfg.validate()
+        return cfg
+
+    def _clock_ns(self) -> int:
+        return int(self.get_clock().now().nanoseconds)
+
+    def _make_source(self, kind: SourceKind) -> FrameSource:
+        cfg = self.config
+        inp = self.inputs
+        if kind is SourceKind.FOLDER:
+            return ImageFolderSource(cfg.image_glob, cfg.rate_hz, cfg.loop, self._clock_ns)
+        if kind in (SourceKind.DEVICE, SourceKind.VIDEO):
+            target: int | str = cfg.video_path if kind is SourceKind.VIDEO else cfg.device
+            if isinstance(target, str) and target.isdigit():
+                target = int(target)
+            reconnect = ReconnectSettings(
+                cfg.reconnect_initial_s, 2.0, max(cfg.reconnect_max_s, cfg.reconnect_initial_s)
+            )
+            return VideoCaptureSource(target, cfg.rate_hz, cfg.loop, reconnect, self._clock_ns)
+        if kind is SourceKind.TOPIC:
+            slot = LatestFrameSlot()
+            self._slot = slot
+            self._image_sub = self.create_subscription(
+                Image,
+                cfg.image_topic,
+                self._on_image,
+                profile(names.subscription_qos(names.IMAGE_QOS)),
+                callback_group=self._cb_io,
+            )
+            return slot
+        # Synthetic camera: render the simulator's ground truth through the same camera model.
+        true_pose_file = required_file(
+            cfg.synthetic_camera_pose_file, "calibration_synthetic.yaml", "synthetic_camera_pose_file"
+        )
+        true_pose = load_camera_pose(true_pose_file, inp.camera)
+        renderer = SceneRenderer(
+            inp.camera, true_pose, inp.arena, inp.robots, inp.settings.render, cfg.synthetic_seed
+        )
+        effects = ImageEffects(
+            exposure_s=cfg.synthetic_exposure_s,
+            motion_blur_px=cfg.synthetic_blur_px,
+            noise_sigma_dn=cfg.synthetic_noise_dn,
+            gradient_x=cfg.synthetic_gradient_x,
+            gradient_y=cfg.synthetic_gradient_y,
+            gain_jitter=cfg.synthetic_gain_jitter,
+            offset_jitter_dn=cfg.synthetic_offset_jitter_dn,
+        )
+        cam = SyntheticCamera(
+            renderer, effects, cfg.rate_hz, cfg.ground_truth_timeout_s, cfg.synthetic_settle_s
+        )
+        self._synthetic = cam
+        self._truth_subs = [
+            self.create_subscription(
+                PoseStamped,
+                names.relative(names.ground_truth_topic(rid)),
+                functools.partial(self._on_truth, rid),
+                profile(names.subscription_qos(names.GROUND_TRUTH_QOS)),
+                callback_group=self._cb_io,
+            )
+            for rid in self.robot_ids
+        ]
+        return cam
+
+    # -- callbacks (never wait for detection) ---------------------------------------------------------
+
+    def _on_truth(self, robot_id: str, msg: PoseStamped) -> None:
+        q = msg.pose.orientation
+        stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        self._synthetic.update_truth(
+            robot_id,
+            stamp,
+            float(msg.pose.position.x),
+            float(msg.pose.position.y),
+            yaw_from_quaternion(q.x, q.y, q.z, q.w),
+        )
+
+    def _on_image(self, msg: Image) -> None:
+        stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        if stamp == 0:
+            stamp = self._clock_ns()
+        try:
+            img = image_from_fields(msg.encoding, msg.height, msg.width, msg.step, msg.data)
+            self._slot.put(Frame(img, stamp, f"{msg.header.frame_id}@{stamp}"))
+        except ImageError as ex:
+            self._slot.put(Frame(None, stamp, f"{msg.header.frame_id}@{stamp}", str(ex)))
+
+    def _on_heartbeat(self) -> None:
+        now = time.monotonic()
+        with self._status_lock:
+            if now - self._last_status_s < self.config.heartbeat_period_s:
+                return
+            since = None if self._last_frame_s is None else now - self._last_frame_s
+            self._publish_status(
+                heartbeat_status(
+                    self.robot_ids,
+                    camera_state=self.source.state,
+                    source=self.source.info(),
+                    frame_rate_hz=self._rate.rate_hz(now),
+                    seconds_since_frame=since,
+                )
+            )
+
+    # -- detection thread -----------------------------------------------------------------------------
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                frame = self.source.read(self.config.source_poll_s)
+            except TrackerError as ex:
+                self.get_logger().error(f"camera source: {ex}", throttle_duration_sec=5.0)
+                time.sleep(self.config.source_poll_s)
+                continue
+            if frame is None or self._stop.is_set():
+                continue
+            try:
+                self._handle(frame)
+            except Exception as ex:  # keep the thread alive; report every unexpected failure
+                self.get_logger().error(
+                    f"frame {frame.name}: {type(ex).__name__}: {ex}", throttle_duration_sec=5.0
+                )
+
+    def _handle(self, frame: Frame) -> None:
+        error = frame.error
+        result = None
+        if frame.image is not None:
+            try:
+                result = self.tracker.process(frame.image)
+            except TrackerError as ex:  # wrong size or format
+                error = str(ex)
+                self.get_logger().error(f"frame {frame.name}: {ex}", throttle_duration_sec=5.0)
+        self._frames += 1
+        earlier = None
+        if result is not None and result.floor_errors is not None:
+            self._floor_errors = (result.floor_errors, self._frames)
+        elif self._floor_errors is not None:
+            earlier = (self._floor_errors[0], self._frames - self._floor_errors[1])
+        if result is not None:
+            header_stamp = _stamp(frame.stamp_ns)
+            for rid, p in result.poses.items():
+                msg = PoseStamped()
+                msg.header.stamp = header_stamp
+                msg.header.frame_id = names.WORLD_FRAME
+                msg.pose.position.x = p.x_m
+                msg.pose.position.y = p.y_m
+                msg.pose.position.z = 0.0
+                msg.pose.orientation.z = math.sin(0.5 * p.theta_rad)
+                msg.pose.orientation.w = math.cos(0.5 * p.theta_rad)
+                self._pose_pubs[rid].publish(msg)
+            self._processing.add(1000.0 * result.processing_s)
+        now = time.monotonic()
+        self._rate.tick(now)
+        self._latency.add((self._clock_ns() - frame.stamp_ns) / 1e6)
+        with self._status_lock:
+            self._last_frame_s = now
+            self._publish_status(
+                frame_status(
+                    result,
+                    self.robot_ids,
+                    stamp_ns=frame.stamp_ns,
+                    frame=frame.name,
+                    camera_state=self.source.state,
+                    source=self.source.info(),
+                    frame_rate_hz=self._rate.rate_hz(now),
+                    latency_ms=self._latency.summary(),
+                    processing_ms=self._processing.summary(),
+                    error=error,
+                    earlier_floor_errors=earlier,
+                )
+            )
+        if (
+            self._image_pub is not None
+            and result is not None
+            and frame.image is not None
+            and now - self._last_image_s >= 1.0 / max(self.config.image_rate_hz, 1e-6)
+        ):
+            self._last_image_s = now
+            self._publish_image(frame, result)
+
+    def _publish_status(self, status: dict[str, Any]) -> None:
+        self._last_status_s = time.monotonic()
+        self._status_pub.publish(String(data=json.dumps(status)))
+
+    def _publish_image(self, frame: Frame, result: Any) -> None:
+        assert frame.image is not None and self._image_pub is not None
+        annotated = draw_tracking(frame.image, self.inputs.camera, result, self._heights, self._sizes)
+        enc, h, w, step, data = image_to_fields(annotated)
+        msg = Image(encoding=enc, height=h, width=w, step=step, data=data, is_bigendian=0)
+        msg.header.stamp = _stamp(frame.stamp_ns)
+        msg.header.frame_id = self.inputs.camera.name
+        self._image_pub.publish(msg)
+
+    # -- shutdown -------------------------------------------------------------------------------------
+
+    def destroy_node(self) -> None:
+        """Stop the detection thread, close the source, then destroy the node."""
+        self._stop.set()
+        if self._worker.is_alive():
+            self._worker.join(timeout=5.0)
+        self.source.close()
+        super().destroy_node()

@@ -1,0 +1,58 @@
+"""Shortest-path guidance: known paths, batched queries, escape from margins."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from formation_planner.geometry import ConvexPolygon
+from formation_planner.guide import Router, sample_path
+from formation_planner.scenario import Arena
+
+ARENA = Arena(-3.0, 3.0, -2.0, 2.0)
+BOX = ConvexPolygon.from_vertices([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]])
+
+
+def length(path: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+
+
+def test_path_around_a_box_is_the_hand_shortest_path() -> None:
+    r = Router([BOX], ARENA, clearance=0.1)
+    # from (-2, 0) to (2, 0): over (or under) the inflated box corners (+-0.6, +-0.6)
+    p = r.path([-2.0, 0.0], [2.0, 0.0])
+    expect = 2 * math.hypot(1.4, 0.6) + 1.2
+    assert length(p) == pytest.approx(expect, abs=1e-9)
+    assert abs(p[1][1]) == pytest.approx(0.6) and abs(p[2][1]) == pytest.approx(0.6)
+
+
+def test_visible_goal_gives_the_straight_line() -> None:
+    r = Router([BOX], ARENA, clearance=0.1)
+    p = r.path([-2.0, 1.0], [2.0, 1.0])
+    assert len(p) == 2 and length(p) == pytest.approx(4.0)
+
+
+def test_waypoints_batched_match_single_queries() -> None:
+    r = Router([BOX], ARENA, clearance=0.1, bevel_angle=math.pi / 4)
+    pts = np.array([[-2.0, 0.0], [-2.0, 1.5], [0.0, 1.0], [1.5, -0.2]])
+    goals = np.array([[2.0, 0.0], [2.0, 0.0], [0.0, -1.0], [-1.5, 0.1]])
+    t, rem = r.waypoints(pts, goals)
+    for i in range(len(pts)):
+        ti, ri = r.waypoints(pts[i : i + 1], goals[i])
+        assert t[i] == pytest.approx(ti[0]) and rem[i] == pytest.approx(ri[0])
+        assert rem[i] == pytest.approx(length(r.path(pts[i], goals[i])), abs=1e-9)
+
+
+def test_start_inside_a_margin_first_leaves_it() -> None:
+    r = Router([BOX], ARENA, clearance=0.1)
+    p = r.path([0.55, 0.0], [2.0, 0.0])  # 0.05 m into the 0.1 m margin
+    assert p[1] == pytest.approx([0.6, 0.0], abs=1e-5)
+    assert p[-1] == pytest.approx([2.0, 0.0])
+
+
+def test_sample_path_clamps_at_the_end() -> None:
+    p = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
+    s = sample_path(p, np.array([0.0, 0.5, 1.5, 5.0]))
+    assert s == pytest.approx(np.array([[0, 0], [0.5, 0], [1.0, 0.5], [1.0, 1.0]]))

@@ -1,0 +1,189 @@
+"""MilpPlanner: known answers, honest statuses, safe fallbacks, property tests on random scenarios."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from formation_planner.exceptions import ProblemDefinitionError, ScenarioError
+from formation_planner.plan import PlanStatus
+from formation_planner.planner import MilpPlanner, make_planner
+from formation_planner.safety import check_plan
+from formation_planner.scenario import Scenario, scenario_from_dict
+from formation_planner.settings import PlannerKind
+
+
+def scen(
+    robots: list[dict[str, Any]], obstacles: list[list[list[float]]] | None = None, **kw: Any
+) -> Scenario:
+    d: dict[str, Any] = {
+        "arena": {"x": [-3.5, 3.5], "y": [-1.5, 1.5]},
+        "robots": robots,
+        "obstacles": [{"vertices": v} for v in obstacles or []],
+    }
+    d.update(kw)
+    return scenario_from_dict(d)
+
+
+def test_one_robot_in_free_space_goes_straight_at_full_speed() -> None:
+    s = scen([{"id": "r", "radius": 0.08, "start": [-2.0, 0.3, 0.0], "goal": [2.0, 0.3]}])
+    res = make_planner(s).plan(0.0, s.starts)
+    assert res.status is PlanStatus.OPTIMAL
+    P = res.plan.states[0]
+    assert np.abs(P[:, 1] - 0.3).max() < 1e-6  # on the line
+    assert np.abs(P[:, 2]).max() < 1e-6  # heading unchanged
+    step = np.diff(P[:, 0])
+    # full speed, except the last step: moving then would cut the goal term once (w_goal = 0.35 per
+    # metre) and cost smoothness (w_smooth = 0.45 per metre), so the plan ends at rest there
+    assert step[:-1] == pytest.approx(np.full(len(step) - 1, 0.3 * res.plan.dt), abs=1e-6)
+    assert step[-1] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_every_result_carries_status_and_time() -> None:
+    s = scen([{"id": "r", "radius": 0.08, "start": [-2.0, 0.3, 0.0], "goal": [2.0, 0.3]}])
+    res = make_planner(s).plan(0.0, s.starts)
+    assert isinstance(res.status, PlanStatus)
+    assert 0.0 < res.solve_time_s < 5.0
+    assert res.message
+
+
+def seed_like(time_limit: float | None = None) -> Scenario:
+    d: dict[str, Any] = {}
+    if time_limit is not None:
+        d = {"planner": {"milp": {"time_limit": time_limit, "improve_time_limit": time_limit}}}
+    return scen(
+        [
+            {"id": "a", "radius": 0.08, "start": [3.0, 0.41, math.pi], "goal": [-2.5, 0.41]},
+            {"id": "b", "radius": 0.08, "start": [3.0, -0.14, math.pi], "goal": [-2.5, -0.14]},
+        ],
+        [[[1.0, -0.4], [2.0, -0.4], [2.0, 0.6], [1.0, 0.6]]],
+        **d,
+    )
+
+
+def test_tiny_time_limit_without_a_previous_plan_holds_safely() -> None:
+    s = seed_like(time_limit=1e-5)
+    res = make_planner(s).plan(0.0, s.starts)
+    assert res.status is PlanStatus.INFEASIBLE
+    assert np.allclose(res.plan.states, s.starts[:, None, :])  # every robot holds where it is
+    assert np.all(res.plan.inputs == 0)
+    assert not check_plan(res.plan, s.radii, s.obstacles, s.arena, s.d_min)
+
+
+def test_tiny_time_limit_falls_back_to_the_previous_plan() -> None:
+    s = seed_like()
+    planner = MilpPlanner(s)
+    first = planner.plan(0.0, s.starts)
+    assert first.status.is_new_plan
+    planner.settings = dataclasses.replace(planner.settings, time_limit=1e-5, improve_time_limit=1e-5)
+    t = 0.45
+    res = planner.plan(t, first.plan.sample(t))
+    assert res.status is PlanStatus.FALLBACK
+    # the previous plan with the steps already done dropped: same samples, same times
+    k = int(t // first.plan.dt)
+    assert res.plan.t0 == pytest.approx(first.plan.t0 + k * first.plan.dt)
+    assert np.allclose(res.plan.states[:, : first.plan.horizon + 1 - k], first.plan.states[:, k:])
+    assert np.allclose(res.plan.states[:, -1], first.plan.states[:, -1])  # ends at rest where it ended
+    assert not check_plan(res.plan, s.radii, s.obstacles, s.arena, s.d_min)
+
+
+def test_a_robot_pushed_inside_the_margin_still_gets_a_plan_that_does_not_get_closer() -> None:
+    s = seed_like()
+    # robot a 4 mm from the obstacle's top face (body clearance 0.08 m would need 0.68)
+    starts = s.starts.copy()
+    starts[0] = [1.5, 0.676, math.pi]
+    res = make_planner(s).plan(0.0, starts)
+    assert res.status.is_new_plan
+    P = res.plan.states[0, :, :2]
+    from formation_planner.safety import segments_polygon_distance
+
+    d = segments_polygon_distance(P[:-1], P[1:], s.obstacles[0])
+    assert d.min() >= 0.076 - 0.002 - 1e-6  # never more than the recovery tolerance closer
+
+
+def test_bad_poses_are_rejected() -> None:
+    s = seed_like()
+    p = make_planner(s)
+    with pytest.raises(ProblemDefinitionError, match="shape"):
+        p.plan(0.0, np.zeros((3, 3)))
+    with pytest.raises(ProblemDefinitionError, match="NaN"):
+        p.plan(0.0, np.full((2, 3), np.nan))
+
+
+def test_bad_goal_is_rejected_and_the_old_one_kept() -> None:
+    s = seed_like()
+    p = make_planner(s)
+    with pytest.raises(ScenarioError, match="inside obstacle 0"):
+        p.set_goals({"a": (1.5, 0.0)})
+    with pytest.raises(ScenarioError, match="unknown robot"):
+        p.set_goals({"zz": (0.0, 0.0)})
+    assert p.scenario.robot("a").goal == (-2.5, 0.41)
+    p.set_goals({"a": (-2.0, 1.0)})
+    assert p.scenario.robot("a").goal == (-2.0, 1.0)
+
+
+def test_make_planner_kinds() -> None:
+    s = seed_like()
+    assert make_planner(s, "milp").kind is PlannerKind.MILP
+    with pytest.raises(ValueError):
+        make_planner(s, "gurobi")
+
+
+box_st = st.tuples(st.floats(-2.5, 2.0), st.floats(-1.2, 0.8), st.floats(0.2, 0.8), st.floats(0.2, 0.6))
+
+
+@settings(
+    max_examples=12, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much]
+)
+@given(
+    boxes=st.lists(box_st, min_size=1, max_size=3),
+    starts=st.lists(
+        st.tuples(st.floats(-3.2, 3.2), st.floats(-1.3, 1.3), st.floats(-3.1, 3.1)), min_size=1, max_size=3
+    ),
+    goals=st.lists(st.tuples(st.floats(-3.2, 3.2), st.floats(-1.3, 1.3)), min_size=3, max_size=3),
+    seed=st.integers(0, 10_000),
+)
+def test_every_plan_on_random_scenarios_is_safe_on_raw_geometry(
+    boxes: list[tuple[float, float, float, float]],
+    starts: list[tuple[float, float, float]],
+    goals: list[tuple[float, float]],
+    seed: int,
+) -> None:
+    """Random boxes, starts and goals: every plan of several replans (with pose noise) is re-checked
+    against the raw obstacles, the arena and the separation, between samples."""
+    obstacles = [[[x, y], [x + w, y], [x + w, y + h], [x, y + h]] for x, y, w, h in boxes]
+    robots = [
+        {"id": f"r{i}", "radius": 0.08, "start": list(s), "goal": list(goals[i])}
+        for i, s in enumerate(starts)
+    ]
+    try:
+        sc = scen(robots, obstacles, planner={"milp": {"time_limit": 2.0, "improve_time_limit": 1.0}})
+    except ScenarioError:
+        assume(False)
+        return
+    planner = make_planner(sc)
+    rng = np.random.default_rng(seed)
+    poses = sc.starts.copy()
+    t = 0.0
+    for _ in range(4):
+        res = planner.plan(t, poses)
+        bad = check_plan(res.plan, sc.radii, sc.obstacles, sc.arena, sc.d_min, tol=1e-6)
+        assert not bad, f"{res.status}: {bad[0]}"
+        t += 0.3
+        poses = res.plan.sample(t)
+        noisy = poses.copy()
+        noisy[:, :2] += rng.normal(0, 0.002, (len(poses), 2))
+        # keep the noise physical: no robot pushed into an obstacle body or a neighbour
+        from formation_planner.safety import trajectory_figures
+
+        f = trajectory_figures(
+            np.array([0.0]), noisy[:, None, :2], sc.radii, sc.obstacles, sc.arena, sc.d_min
+        )
+        if f.collisions == 0 and f.arena_exits == 0:
+            poses = noisy

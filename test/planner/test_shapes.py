@@ -1,0 +1,65 @@
+"""Named formation shapes and slot assignment."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from formation_planner.exceptions import ScenarioError
+from formation_planner.shapes import assign_slots, formation_slots, shape_offsets
+
+
+@pytest.mark.parametrize(
+    ("shape", "n"),
+    [
+        ("line", 2),
+        ("line", 5),
+        ("column", 3),
+        ("triangle", 3),
+        ("triangle", 6),
+        ("square", 4),
+        ("square", 9),
+        ("diamond", 4),
+        ("V", 5),
+    ],
+)
+def test_nearest_neighbour_distance_is_the_spacing(shape: str, n: int) -> None:
+    off = shape_offsets(shape, n, 0.55)
+    assert off.shape == (n, 2)
+    assert off.mean(axis=0) == pytest.approx([0.0, 0.0], abs=1e-12)
+    d = [math.dist(a, b) for a, b in itertools.combinations(off, 2)]
+    assert min(d) == pytest.approx(0.55)
+
+
+def test_diamond_has_one_corner_forward() -> None:
+    off = shape_offsets("diamond", 4, 0.55)
+    assert off[:, 0].max() == pytest.approx(0.55 / math.sqrt(2))
+    assert np.sum(np.isclose(off[:, 0], off[:, 0].max())) == 1
+
+
+def test_slots_follow_centre_and_heading() -> None:
+    s = formation_slots("column", 2, 1.0, [1.0, 2.0], math.pi / 2)
+    # a column facing +y: the first slot is ahead (larger y)
+    assert s[0] == pytest.approx([1.0, 2.5])
+    assert s[1] == pytest.approx([1.0, 1.5])
+
+
+@pytest.mark.parametrize(("shape", "n"), [("triangle", 4), ("square", 5), ("diamond", 2), ("hexagon", 6)])
+def test_unsupported_counts_and_shapes_are_rejected(shape: str, n: int) -> None:
+    with pytest.raises(ScenarioError):
+        shape_offsets(shape, n, 0.5)
+
+
+def test_assignment_minimises_total_squared_travel() -> None:
+    pos = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])
+    slots = np.array([[2.1, 1.0], [0.1, 1.0], [1.1, 1.0]])
+    a = assign_slots(pos, slots)
+    assert list(a) == [1, 2, 0]
+    best = min(
+        itertools.permutations(range(3)),
+        key=lambda p: sum(((pos[i] - slots[p[i]]) ** 2).sum() for i in range(3)),
+    )
+    assert list(a) == list(best)
