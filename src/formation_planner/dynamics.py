@@ -29,13 +29,31 @@ def euler_step(x: FloatArray, u: FloatArray, dt: float) -> FloatArray:
     return out
 
 
-def rollout(x0: FloatArray, inputs: FloatArray, dt: float) -> FloatArray:
-    """States (R, N+1, 3) from ``x0`` (R, 3) under ``inputs`` (R, N, 2)."""
+def midpoint_step(x: FloatArray, u: FloatArray, dt: float) -> FloatArray:
+    """One step with the heading at mid-step, ``x+ = x + dt v cos(phi + dt omega / 2)`` (second order).
+
+    The Euler step moves along the heading at the start of the step, a chord that misses the arc a
+    turning unicycle really drives by about ``v dt sin(omega dt / 2)`` sideways (9 mm at 0.3 m/s,
+    1.5 rad/s and dt 0.2 s); the midpoint chord is the arc's own chord up to the factor
+    ``sinc(omega dt / 2)`` on its length (0.4 % there).
+    """
+    out = np.array(x, dtype=float, copy=True)
+    psi = x[..., 2] + 0.5 * dt * u[..., 1]
+    out[..., 0] += dt * u[..., 0] * np.cos(psi)
+    out[..., 1] += dt * u[..., 0] * np.sin(psi)
+    out[..., 2] += dt * u[..., 1]
+    return out
+
+
+def rollout(x0: FloatArray, inputs: FloatArray, dt: float, midpoint: bool = False) -> FloatArray:
+    """States (R, N+1, 3) from ``x0`` (R, 3) under ``inputs`` (R, N, 2), Euler (the seed's eq. 14) or
+    midpoint steps."""
     R, N, _ = inputs.shape
+    step = midpoint_step if midpoint else euler_step
     xs = np.empty((R, N + 1, 3))
     xs[:, 0] = x0
     for k in range(N):
-        xs[:, k + 1] = euler_step(xs[:, k], inputs[:, k], dt)
+        xs[:, k + 1] = step(xs[:, k], inputs[:, k], dt)
     return xs
 
 
@@ -66,7 +84,7 @@ def wrap(a: FloatArray | float) -> FloatArray:
 
 
 def rollout_towards(
-    x0: FloatArray, targets: FloatArray, dt: float, v_max: float, omega_max: float
+    x0: FloatArray, targets: FloatArray, dt: float, v_max: float, omega_max: float, midpoint: bool = False
 ) -> tuple[FloatArray, FloatArray]:
     """Turn-and-go rollout: at step k each robot heads for ``targets[:, k]`` (R, N, 2).
 
@@ -86,7 +104,7 @@ def rollout_towards(
         v = np.clip(dist / dt, 0.0, v_max) * np.maximum(np.cos(err), 0.0)
         us[:, k, 0] = v
         us[:, k, 1] = w
-        xs[:, k + 1] = euler_step(xs[:, k], us[:, k], dt)
+        xs[:, k + 1] = (midpoint_step if midpoint else euler_step)(xs[:, k], us[:, k], dt)
     return xs, us
 
 

@@ -19,6 +19,12 @@ first-order Taylor expansion, including the affine term that the seed's eq. 16â€
     x+ = x + dt (cos(phi_bar) v - v_bar sin(phi_bar) (phi - phi_bar))
     y+ = y + dt (sin(phi_bar) v + v_bar cos(phi_bar) (phi - phi_bar))
 
+With ``midpoint`` (the planner's default) the heading of each step is taken at mid-step,
+``phi + dt omega / 2``: the seed's Euler chord misses the arc that a turning robot drives by about
+``v dt sin(omega dt / 2)`` (9 mm per 0.2 s step at 1.5 rad/s), which a robot following an older plan
+for a few cycles (a fallback) accumulates; the midpoint chord is the arc's own. *Interpretation:* the
+seed's eq. 14 is Euler; Euler remains available (``discretisation: euler``).
+
 Positions enter linearly, so the linearisation error comes from the heading alone:
 ``|phi_k - phi_bar_k| <= heading_trust`` bounds it. Every position lies in a box: the trust region
 around the nominal, the reach set ``|p_k - p_0|_inf <= k v_max dt`` and the arena shrunk by the
@@ -88,6 +94,7 @@ IntArray = NDArray[np.int64]
 
 _INF = highspy.kHighsInf
 _MARGIN_COST = 50.0  # per metre of safety margin given up, per segment (dwarfs the seed's costs per metre)
+_ELASTIC_COST = 1e4  # per metre of slack while repairing a warm start
 
 
 class SolveStatus(str, Enum):
@@ -152,6 +159,8 @@ class MilpProblem:
         ``aux_stride`` (a coarser quadrature of the same sums, fewer rows).
     decision_band : float
         Pruning band of rule 3, m.
+    midpoint : bool
+        Discretise with the heading at mid-step (second order) instead of the seed's Euler step.
     """
 
     dt: float
@@ -180,6 +189,7 @@ class MilpProblem:
     aux_norm_faces: int = 4
     aux_stride: int = 1
     decision_band: float = 0.15
+    midpoint: bool = False
 
     @property
     def n_robots(self) -> int:
@@ -619,25 +629,23 @@ def build_model(
     WP = m.cols((R, N), 0.0, p.omega_max, smooth)
     WN = m.cols((R, N), 0.0, p.omega_max, smooth)
     # --- dynamics (equalities) -----------------------------------------------------------------
-    pb = nom[:, :-1, 2]
-    vb = p.nominal_inputs[:, :, 0]
-    cb, sb = np.cos(pb), np.sin(pb)
     k0 = np.s_[:, :-1]
     k1 = np.s_[:, 1:]
     one = np.ones((R, N))
-    rhs_x = (dt * vb * sb * pb).reshape(-1)
-    rhs_y = (-dt * vb * cb * pb).reshape(-1)
+    cx, cy = _dynamics_coefficients(
+        dt, nom[:, :-1, 2], p.nominal_inputs[:, :, 0], p.nominal_inputs[:, :, 1], p.midpoint
+    )
     rx = m.rows(
-        np.stack([X[k1], X[k0], VP, VN, PHI[k0]], -1).reshape(-1, 5),
-        np.stack([one, -one, -dt * cb, dt * cb, dt * vb * sb], -1).reshape(-1, 5),
-        rhs_x,
-        rhs_x,
+        np.stack([X[k1], X[k0], VP, VN, PHI[k0], WP, WN], -1).reshape(-1, 7),
+        np.stack([one, -one, cx[0], -cx[0], cx[1], cx[2], -cx[2]], -1).reshape(-1, 7),
+        cx[3].reshape(-1),
+        cx[3].reshape(-1),
     )
     ry = m.rows(
-        np.stack([Y[k1], Y[k0], VP, VN, PHI[k0]], -1).reshape(-1, 5),
-        np.stack([one, -one, -dt * sb, dt * sb, -dt * vb * cb], -1).reshape(-1, 5),
-        rhs_y,
-        rhs_y,
+        np.stack([Y[k1], Y[k0], VP, VN, PHI[k0], WP, WN], -1).reshape(-1, 7),
+        np.stack([one, -one, cy[0], -cy[0], cy[1], cy[2], -cy[2]], -1).reshape(-1, 7),
+        cy[3].reshape(-1),
+        cy[3].reshape(-1),
     )
     m.rows(
         np.stack([PHI[k1], PHI[k0], WP, WN], -1).reshape(-1, 4),
@@ -797,33 +805,56 @@ def build_model(
     return m, layout, D
 
 
-def _relinearise(h: highspy.Highs, L: _Layout, p: MilpProblem, phi: FloatArray, v_bar: FloatArray) -> None:
-    """Move the linearisation of the dynamics rows to headings ``phi`` (R, N+1) and speeds ``v_bar``
-    (R, N), in place: only coefficients, right-hand sides and heading bounds change, so HiGHS keeps
-    its basis."""
-    dt = p.dt
-    phi_bar = phi[:, :-1]
-    cb, sb = np.cos(phi_bar), np.sin(phi_bar)
-    _R, _N = phi_bar.shape
+def _dynamics_coefficients(
+    dt: float, phi: FloatArray, v: FloatArray, w: FloatArray, midpoint: bool
+) -> tuple[
+    tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+]:
+    """Coefficients of the linearised position rows around ``(phi, v, w)`` (R, N each).
+
+    With ``psi = phi + dt w / 2`` (midpoint) or ``psi = phi`` (Euler) the rows read::
+
+        x+ - x - dt cos(psi) v + dt v_bar sin(psi) (phi + c dt omega / 2) = dt v_bar sin(psi) (phi_bar + c dt w_bar / 2)
+        y+ - y - dt sin(psi) v - dt v_bar cos(psi) (phi + c dt omega / 2) = -dt v_bar cos(psi) (...)
+
+    with ``c`` = 1 for midpoint, 0 for Euler. Returns, for the x and the y row, the coefficients of
+    ``v``, ``phi`` and ``omega`` and the right-hand side.
+    """
+    c = 0.5 * dt if midpoint else 0.0
+    psi = phi + c * w
+    cp, sp = np.cos(psi), np.sin(psi)
+    arg = phi + c * w
+    x_row = (-dt * cp, dt * v * sp, dt * v * sp * c, dt * v * sp * arg)
+    y_row = (-dt * sp, -dt * v * cp, -dt * v * cp * c, -dt * v * cp * arg)
+    return x_row, y_row
+
+
+def _relinearise(
+    h: highspy.Highs, L: _Layout, p: MilpProblem, phi: FloatArray, v_bar: FloatArray, w_bar: FloatArray
+) -> None:
+    """Move the linearisation of the dynamics rows to headings ``phi`` (R, N+1), speeds ``v_bar`` and
+    turn rates ``w_bar`` (R, N), in place: only coefficients, right-hand sides and heading bounds
+    change, so HiGHS keeps its basis."""
+    cx, cy = _dynamics_coefficients(p.dt, phi[:, :-1], v_bar, w_bar, p.midpoint)
     rows_x, rows_y = L.dyn_x.reshape(-1), L.dyn_y.reshape(-1)
-    vp, vn, ph = L.VP.reshape(-1), L.VN.reshape(-1), L.PHI[:, :-1].reshape(-1)
-    for r_x, r_y, c_vp, c_vn, c_ph, c, s_, v in zip(
-        rows_x, rows_y, vp, vn, ph, cb.reshape(-1), sb.reshape(-1), v_bar.reshape(-1), strict=True
-    ):
-        h.changeCoeff(int(r_x), int(c_vp), -dt * c)
-        h.changeCoeff(int(r_x), int(c_vn), dt * c)
-        h.changeCoeff(int(r_x), int(c_ph), dt * v * s_)
-        h.changeCoeff(int(r_y), int(c_vp), -dt * s_)
-        h.changeCoeff(int(r_y), int(c_vn), dt * s_)
-        h.changeCoeff(int(r_y), int(c_ph), -dt * v * c)
-    rhs_x = (dt * v_bar * sb * phi_bar).reshape(-1)
-    rhs_y = (-dt * v_bar * cb * phi_bar).reshape(-1)
-    h.changeRowsBounds(len(rows_x), rows_x.astype(np.int32), rhs_x, rhs_x)  # type: ignore[attr-defined]
-    h.changeRowsBounds(len(rows_y), rows_y.astype(np.int32), rhs_y, rhs_y)  # type: ignore[attr-defined]
-    cols = L.PHI[:, 1:].reshape(-1)
+    cols = (L.VP.reshape(-1), L.VN.reshape(-1), L.PHI[:, :-1].reshape(-1), L.WP.reshape(-1), L.WN.reshape(-1))
+    for rows, co in ((rows_x, cx), (rows_y, cy)):
+        cv, cph, cw = (a.reshape(-1) for a in co[:3])
+        for i, r in enumerate(rows):
+            ri = int(r)
+            h.changeCoeff(ri, int(cols[0][i]), float(cv[i]))
+            h.changeCoeff(ri, int(cols[1][i]), -float(cv[i]))
+            h.changeCoeff(ri, int(cols[2][i]), float(cph[i]))
+            if p.midpoint:
+                h.changeCoeff(ri, int(cols[3][i]), float(cw[i]))
+                h.changeCoeff(ri, int(cols[4][i]), -float(cw[i]))
+        rhs = co[3].reshape(-1)
+        h.changeRowsBounds(len(rows), rows.astype(np.int32), rhs, rhs)  # type: ignore[attr-defined]
+    phc = L.PHI[:, 1:].reshape(-1)
     h.changeColsBounds(
-        len(cols),
-        cols.astype(np.int32),
+        len(phc),
+        phc.astype(np.int32),
         (phi[:, 1:] - p.heading_trust).reshape(-1),
         (phi[:, 1:] + p.heading_trust).reshape(-1),
     )
@@ -833,7 +864,7 @@ def model_error(p: MilpProblem, states: FloatArray, inputs: FloatArray) -> float
     """Largest distance between planned positions and the exact Euler rollout of the planned inputs, m."""
     from .dynamics import rollout
 
-    exact = rollout(p.x0, inputs, p.dt)
+    exact = rollout(p.x0, inputs, p.dt, midpoint=p.midpoint)
     return float(np.abs(exact[:, :, :2] - states[:, :, :2]).max())
 
 
@@ -872,7 +903,11 @@ class _FixedBinarySearch:
         self.duals: FloatArray | None = None
         self.row_value: FloatArray | None = None
         self.lp_solves = 0
-        self.lin: tuple[FloatArray, FloatArray] = (np.zeros((0, 0)), np.zeros((0, 0)))
+        self.lin: tuple[FloatArray, FloatArray, FloatArray] = (
+            np.zeros((0, 0)),
+            np.zeros((0, 0)),
+            np.zeros((0, 0)),
+        )
         self.unprune_needed: set[tuple[tuple[str, int, int], int]] = set()
 
     def set_assignment(self, assign: NDArray[np.int64]) -> None:
@@ -908,9 +943,13 @@ class _FixedBinarySearch:
         for _ in range(rounds):
             if time.perf_counter() > deadline:
                 return False
+            # while repairing, slack is priced far above every real cost, so it is used only where the
+            # hard constraints cannot be met otherwise
             self.h.changeColsBounds(nmu, cols, np.zeros(nmu), np.full(nmu, _INF))
+            self.h.changeColsCost(nmu, cols, np.full(nmu, _ELASTIC_COST))
             ok = self.solve()
             self.h.changeColsBounds(nmu, cols, np.zeros(nmu), L.mu_ub)
+            self.h.changeColsCost(nmu, cols, np.full(nmu, _MARGIN_COST))
             if not ok or self.sol is None or self.row_value is None:
                 return False
             mu = self.sol[L.SIG]
@@ -933,11 +972,43 @@ class _FixedBinarySearch:
             assign = self.assign.copy()
             for g in bad:
                 mem = self.members[g]
-                assign[g] = mem[int(np.argmax(slack[mem]))]
+                best = int(mem[int(np.argmax(slack[mem]))])
+                # move the whole run of consecutive segments that shares g's face: at a corner or
+                # between two robots the face changes along a stretch, not at one segment
+                for gg, z in self._run(int(g), int(L.z_face[best]), assign):
+                    assign[gg] = z
             self.set_assignment(assign)
             if self.solve():
                 return True
         return False
+
+    def _run(self, g: int, f_new: int, assign: NDArray[np.int64]) -> list[tuple[int, int]]:
+        """``g`` and its consecutive neighbours in the same family that have g's current face and can
+        take ``f_new``, each with its binary for ``f_new``."""
+        L = self.L
+        f_cur = int(L.z_face[assign[g]])
+        fam = self.by_family[int(self.group_family[g])]
+        k = int(self.group_seg[g])
+        out = [(g, self._binary(g, f_new))]
+        for step in (1, -1):
+            kk = k + step
+            while kk in fam:
+                g2 = fam[kk]
+                if int(L.z_face[assign[g2]]) != f_cur:
+                    break
+                z2 = self._binary(g2, f_new)
+                if z2 < 0:
+                    break
+                out.append((g2, z2))
+                kk += step
+        return [(gg, z) for gg, z in out if z >= 0]
+
+    def _binary(self, g: int, face: int) -> int:
+        """The binary of group ``g`` for ``face``, or -1 when that face was pruned there."""
+        for z in self.members[g]:
+            if int(self.L.z_face[z]) == face:
+                return int(z)
+        return -1
 
     def refine(self, p: MilpProblem, iterations: int, tol: float, deadline: float) -> float:
         """Sequential convex programming: re-linearise the dynamics around the current answer and
@@ -951,14 +1022,14 @@ class _FixedBinarySearch:
             if err <= tol or time.perf_counter() >= deadline:
                 break
             saved = (self.sol, self.duals, self.row_value, self.obj, self.h.getBasis())
-            prev_phi, prev_v = self.lin
-            _relinearise(self.h, self.L, p, st[:, :, 2], inp[:, :, 0])
+            prev_phi, prev_v, prev_w = self.lin
+            _relinearise(self.h, self.L, p, st[:, :, 2], inp[:, :, 0], inp[:, :, 1])
             if not self.solve():
-                _relinearise(self.h, self.L, p, prev_phi, prev_v)
+                _relinearise(self.h, self.L, p, prev_phi, prev_v, prev_w)
                 self.sol, self.duals, self.row_value, self.obj, basis = saved
                 self.h.setBasis(basis)
                 break
-            self.lin = (st[:, :, 2].copy(), inp[:, :, 0].copy())
+            self.lin = (st[:, :, 2].copy(), inp[:, :, 0].copy(), inp[:, :, 1].copy())
             st, inp = _extract(self.sol, self.L)
             err = model_error(p, st, inp)
         return err
@@ -1139,7 +1210,11 @@ def solve_milp(
             break
         t_lp = time.perf_counter()
         search = _FixedBinarySearch(h, L, D.n_groups, np.asarray(lp.row_lower_, dtype=float))
-        search.lin = (problem.nominal_states[:, :, 2].copy(), problem.nominal_inputs[:, :, 0].copy())
+        search.lin = (
+            problem.nominal_states[:, :, 2].copy(),
+            problem.nominal_inputs[:, :, 0].copy(),
+            problem.nominal_inputs[:, :, 1].copy(),
+        )
         search.set_assignment(search.warm_assignment())
         ok = search.solve() or search.repair(rounds=3, deadline=deadline)
         lp_ms += (time.perf_counter() - t_lp) * 1e3

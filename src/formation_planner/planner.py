@@ -236,14 +236,15 @@ class MilpPlanner(GuidedPlannerBase):
         stats: dict[str, float] = {}
         # --- nominal trajectory --------------------------------------------------------------------
         ref = self.reference(x0[:, :2], dt, N, s.ref_speed_fraction * lim.v_max)
-        guide_x, guide_u = rollout_towards(x0, ref, dt, lim.v_max, lim.omega_max)
+        mid = s.discretisation == "midpoint"
+        guide_x, guide_u = rollout_towards(x0, ref, dt, lim.v_max, lim.omega_max, midpoint=mid)
         if self.last_plan is not None and self.last_plan.ids == scen.ids:
             prev_states, prev_inputs = self.last_plan.resampled(t, N)
             x0[:, 2] = prev_states[:, 0, 2] + wrap(x0[:, 2] - prev_states[:, 0, 2])
             guide_x[:, :, 2] += x0[:, 2:3] - guide_x[:, :1, 2]
             nom_u = prev_inputs
             nom_u[:, :, 0] = np.clip(nom_u[:, :, 0], lim.v_min, lim.v_max)
-            nom_x = rollout(x0, nom_u, dt)
+            nom_x = rollout(x0, nom_u, dt, midpoint=mid)
             # Linearised around a robot at rest, the model can only move it along its nominal heading;
             # a robot whose replayed plan makes clearly less progress than the turn-and-go rollout
             # along its shortest path takes that rollout as nominal instead.
@@ -272,7 +273,7 @@ class MilpPlanner(GuidedPlannerBase):
         clear_slack = np.zeros((R, N))
         for o, (nrm, sup) in enumerate(zip(self._obs_normals, self._obs_support, strict=True)):
             now = (x0[:, :2] @ nrm.T - sup).max(axis=1)  # face distance (R,)
-            hard = np.minimum(radii + s.hard_margin, now - s.recovery_tolerance)
+            hard = hard_clearance(now, radii, s.hard_margin, s.recovery_tolerance)
             target = radii[:, None] + ramp[None, :]
             offsets[:, o, :, : len(nrm)] = sup[None, None, :] + target[:, :, None]
             soft[:, o] = target - hard[:, None]
@@ -283,7 +284,11 @@ class MilpPlanner(GuidedPlannerBase):
         for i in range(R):
             for j in range(i + 1, R):
                 now_ij = float((self._sep @ (x0[i, :2] - x0[j, :2])).max())
-                hard_ij = min(scen.d_min + 2 * s.hard_margin, now_ij - s.recovery_tolerance)
+                hard_ij = float(
+                    hard_clearance(
+                        np.array([now_ij]), np.array([scen.d_min]), 2 * s.hard_margin, s.recovery_tolerance
+                    )[0]
+                )
                 pair[i, j] = pair[j, i] = scen.d_min + 2 * ramp
                 pair_soft[i, j] = pair_soft[j, i] = scen.d_min + 2 * ramp - hard_ij
                 sep_slack[i, j] = sep_slack[j, i] = max(scen.d_min - hard_ij, 0.0)
@@ -310,18 +315,14 @@ class MilpPlanner(GuidedPlannerBase):
             if remaining <= 2e-3:
                 why = f"time limit {s.time_limit * 1e3:.0f} ms reached before attempt {attempt + 1}"
                 break
-            lo = np.maximum(
-                np.maximum(nom_x[:, :, :2] - rho, x0[:, None, :2] - reach[None, :, None]), a_lo[:, None]
-            )
-            hi = np.minimum(
-                np.minimum(nom_x[:, :, :2] + rho, x0[:, None, :2] + reach[None, :, None]), a_hi[:, None]
-            )
+            # Position boxes: the trust region around the nominal within the reach set and the arena.
+            here = x0[:, None, :2]
+            lo = np.maximum(np.maximum(nom_x[:, :, :2] - rho, here - reach[None, :, None]), a_lo[:, None])
+            hi = np.minimum(np.minimum(nom_x[:, :, :2] + rho, here + reach[None, :, None]), a_hi[:, None])
             empty = lo > hi
             if np.any(empty):  # nominal outside the arena or reach set: use reach set and arena only
-                lo2 = np.maximum(x0[:, None, :2] - reach[None, :, None], a_lo[:, None])
-                hi2 = np.minimum(x0[:, None, :2] + reach[None, :, None], a_hi[:, None])
-                lo = np.where(empty, lo2, lo)
-                hi = np.where(empty, hi2, hi)
+                lo = np.where(empty, np.maximum(here - reach[None, :, None], a_lo[:, None]), lo)
+                hi = np.where(empty, np.minimum(here + reach[None, :, None], a_hi[:, None]), hi)
             lo[:, 0] = hi[:, 0] = x0[:, :2]
             problem = MilpProblem(
                 dt=dt,
@@ -349,6 +350,7 @@ class MilpPlanner(GuidedPlannerBase):
                 norm_faces=s.norm_faces,
                 aux_norm_faces=s.aux_norm_faces,
                 aux_stride=s.aux_stride,
+                midpoint=mid,
                 decision_band=band,
             )
             self.last_problem = problem
@@ -374,7 +376,7 @@ class MilpPlanner(GuidedPlannerBase):
             if sol.states is not None and sol.inputs is not None:
                 # Prefer the exact (nonlinear Euler) rollout of the optimised inputs: it is what the
                 # robot will do, so a plan kept as a fallback stays dynamically feasible.
-                exact = rollout(x0, sol.inputs, dt)
+                exact = rollout(x0, sol.inputs, dt, midpoint=mid)
                 chosen = None
                 for states in (exact, sol.states):
                     plan = Plan(scen.ids, float(t), dt, states, sol.inputs)
@@ -406,6 +408,21 @@ class MilpPlanner(GuidedPlannerBase):
             rho *= s.trust_growth
             band *= s.trust_growth
         return self.fallback(t, x0, dt, N, t_start, why, stats)
+
+
+def hard_clearance(now: FloatArray, body: FloatArray, hard_margin: float, tol: float) -> FloatArray:
+    """The clearance a plan must keep as a hard constraint, given the clearance ``now`` (m).
+
+    ``body`` is the body clearance (the radius, or ``d_min`` for a pair). Normally ``body +
+    hard_margin``; never more than ``now - tol`` (so that every face within ``tol`` of the best one
+    stays usable and stopping stays feasible); and never below the absolute floor ``body - tol``
+    unless the robot is already deeper than that (then ``now - tol``). The floor stops a ratchet in
+    which each replan would allow ``tol`` closer than the last.
+    """
+    now = np.asarray(now, dtype=float)
+    body = np.asarray(body, dtype=float)
+    relaxed = np.maximum(body - tol, now - tol)
+    return np.asarray(np.where(now >= body - tol, np.minimum(body + hard_margin, relaxed), now - tol))
 
 
 def plan_duration_hint(scenario: Scenario) -> float:

@@ -89,9 +89,8 @@ def _formation_links(ax: plt.Axes, pts: FloatArray, leader_idx: int | None, **kw
             ax.plot([pts[leader_idx, 0], pts[i, 0]], [pts[leader_idx, 1], pts[i, 1]], **kw)  # type: ignore[arg-type]
 
 
-def plot_trajectories(v: RunView, path: str | Path) -> Path:
-    """Write the trajectory figure to ``path`` (PNG) and return the path."""
-    fig, ax = plt.subplots(figsize=(11, 5.2), dpi=110)
+def draw_run(ax: plt.Axes, v: RunView) -> LineCollection | None:
+    """Draw a run into ``ax``: world, paths coloured by time, start and goal formations."""
     _draw_world(ax, v)
     cols = _colors(len(v.ids))
     t = v.times
@@ -106,12 +105,15 @@ def plot_trajectories(v: RunView, path: str | Path) -> Path:
         ax.add_collection(lc)
         lc_last = lc
         ax.plot(xy[:, 0], xy[:, 1], color=cols[r], lw=0.6, alpha=0.6)
-        ax.add_patch(Circle(tuple(xy[0]), float(v.radii[r]), fc=cols[r], ec="black", alpha=0.8))
-        ax.add_patch(Circle(tuple(v.goals[r]), float(v.radii[r]), fill=False, ec=cols[r], lw=1.5, ls="--"))
-        ax.plot(*v.goals[r], marker="x", color=cols[r], ms=6)
+        ax.add_patch(
+            Circle((float(xy[0, 0]), float(xy[0, 1])), float(v.radii[r]), fc=cols[r], ec="black", alpha=0.8)
+        )
+        g = (float(v.goals[r][0]), float(v.goals[r][1]))
+        ax.add_patch(Circle(g, float(v.radii[r]), fill=False, ec=cols[r], lw=1.5, ls="--"))
+        ax.plot(*g, marker="x", color=cols[r], ms=6)
         ax.annotate(
             rid + (" (leader)" if r == li else ""),
-            xy[0],
+            (float(xy[0, 0]), float(xy[0, 1])),
             xytext=(6, 6),
             textcoords="offset points",
             fontsize=8,
@@ -119,12 +121,36 @@ def plot_trajectories(v: RunView, path: str | Path) -> Path:
         )
     _formation_links(ax, v.states[:, 0, :2], li, color="black", lw=0.8, ls=":")
     _formation_links(ax, v.goals, li, color="black", lw=0.8, ls=":")
+    return lc_last
+
+
+def plot_trajectories(v: RunView, path: str | Path) -> Path:
+    """Write the trajectory figure to ``path`` (PNG) and return the path."""
+    fig, ax = plt.subplots(figsize=(11, 5.2), dpi=110)
+    lc_last = draw_run(ax, v)
     if lc_last is not None:
         cb = fig.colorbar(lc_last, ax=ax, fraction=0.025, pad=0.01)
         cb.set_label("time [s]")
     ax.set_title(
         v.title + "   (filled: start, dashed: goal, dashed outline: obstacle + robot radius)", fontsize=9
     )
+    fig.tight_layout()
+    p = Path(path)
+    fig.savefig(p)
+    plt.close(fig)
+    return p
+
+
+def plot_panels(views: Sequence[RunView], path: str | Path, ncols: int = 2) -> Path:
+    """Several runs side by side (e.g. a weight study), each with its own title; PNG at ``path``."""
+    n = len(views)
+    nrows = (n + ncols - 1) // ncols
+    fig, axes = plt.subplots(nrows, ncols, figsize=(7.5 * ncols, 3.6 * nrows), dpi=100, squeeze=False)
+    for ax, v in zip(axes.ravel(), views, strict=False):
+        draw_run(ax, v)
+        ax.set_title(v.title, fontsize=9)
+    for ax in axes.ravel()[n:]:
+        ax.set_visible(False)
     fig.tight_layout()
     p = Path(path)
     fig.savefig(p)

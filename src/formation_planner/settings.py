@@ -32,6 +32,9 @@ class MilpSettings:
     ----------
     dt : float
         Plan step, s.
+    discretisation : str
+        ``midpoint`` (heading at mid-step, second order; default) or ``euler`` (the seed's eq. 14). The
+        Euler chord of a turning robot misses its arc by about ``v dt sin(omega dt / 2)``.
     horizon : int
         Plan length in steps (the plan covers ``horizon * dt`` seconds).
     time_limit : float
@@ -105,6 +108,7 @@ class MilpSettings:
     """
 
     dt: float = _f(0.2, gt=0.0, le=2.0)
+    discretisation: str = field(default="midpoint", metadata={"choices": ("midpoint", "euler")})
     horizon: int = field(default=14, metadata={"ge": 2, "le": 200})
     time_limit: float = _f(0.065, gt=0.0)
     safety_margin: float = _f(0.015, ge=0.0, le=0.5)
@@ -219,6 +223,16 @@ class CcilqSettings:
         Largest heading change of one inner step at any sample, rad (linearisation trust region).
     position_trust : float
         Largest position change of one inner step at any sample, m.
+    trust_min : float
+        The trust region (both of the above) is halved after a short step and doubled after a full
+        one, between this fraction and 1.
+    damping : float
+        Initial Levenberg–Marquardt damping of each player's state update, cost units per m^2 (or
+        rad^2) per step: it makes up for the dynamics' curvature that Gauss–Newton leaves out.
+    damping_factor : float
+        The damping is divided by this after a full step and multiplied by it after a short one.
+    damping_min, damping_max : float
+        Range of the damping.
     line_search : tuple of float
         Step lengths tried on each inner step, largest first, evaluated in one batched rollout.
     priority_ratio : float
@@ -227,11 +241,21 @@ class CcilqSettings:
         robot of lower priority, which yields (deadlock-free ordering, see the planner's notes).
     priority_hysteresis : float
         Robots swap priority ranks only when their remaining path lengths differ by more than this, m.
+    interior_offset : float
+        The game's Lagrangian terms aim this far inside the chance constraints that the QP enforces,
+        m, so that once the multipliers are right the game's step needs no correction.
+    input_backoff : float
+        The game clamps its input steps this fraction of the input range inside the limits (the QP and
+        the rollout keep the true limits), for the same reason.
     slack_weight : float
         Linear penalty of the QP's per-constraint-group slack (keeps the QP feasible; any slack used
-        is reported as a residual), per m.
-    osqp_eps : float
-        Absolute and relative tolerance of OSQP.
+        is reported as a residual), per m; also the weight of the violations in the line-search merit.
+    slack_quadratic : float
+        Quadratic penalty of the same slacks, per m^2 (with a moderate linear weight it keeps OSQP's
+        relative tolerances meaningful while making any slack tiny).
+    osqp_eps_abs, osqp_eps_rel : float
+        Absolute and relative tolerances of OSQP (the QP gives a search direction; the chance
+        constraints are judged on the nonlinear rollout).
     osqp_max_iter : int
         ADMM iterations per OSQP solve.
     osqp_rho : float
@@ -264,13 +288,22 @@ class CcilqSettings:
     nominal_switch: float = _f(0.3, ge=0.0)
     aux_stride: int = field(default=2, metadata={"ge": 1, "le": 10})
     ref_speed_fraction: float = _f(0.9, gt=0.0, le=1.0)
-    heading_trust: float = _f(1.0, gt=0.0, le=3.2)
-    position_trust: float = _f(0.5, gt=0.0)
+    heading_trust: float = _f(0.3, gt=0.0, le=3.2)
+    position_trust: float = _f(0.3, gt=0.0)
+    trust_min: float = _f(0.05, gt=0.0, le=1.0)
+    damping: float = _f(0.01, ge=0.0)
+    damping_factor: float = _f(4.0, ge=1.0)
+    damping_min: float = _f(1e-4, ge=0.0)
+    damping_max: float = _f(100.0, gt=0.0)
     line_search: tuple[float, ...] = field(default=(1.0, 0.5, 0.25, 0.1), metadata={"gt": 0.0, "le": 1.0})
     priority_ratio: float = _f(0.1, gt=0.0, le=1.0)
     priority_hysteresis: float = _f(0.3, ge=0.0)
-    slack_weight: float = _f(1e4, gt=0.0)
-    osqp_eps: float = _f(1e-4, gt=0.0)
+    interior_offset: float = _f(0.001, ge=0.0, le=0.05)
+    input_backoff: float = _f(0.005, ge=0.0, le=0.1)
+    slack_weight: float = _f(100.0, gt=0.0)
+    slack_quadratic: float = _f(1e6, gt=0.0)
+    osqp_eps_abs: float = _f(1e-4, gt=0.0)
+    osqp_eps_rel: float = _f(1e-3, gt=0.0)
     osqp_max_iter: int = field(default=400, metadata={"ge": 10, "le": 100000})
     osqp_rho: float = _f(0.1, gt=0.0)
 
