@@ -815,8 +815,10 @@ def _dynamics_coefficients(
 
     With ``psi = phi + dt w / 2`` (midpoint) or ``psi = phi`` (Euler) the rows read::
 
-        x+ - x - dt cos(psi) v + dt v_bar sin(psi) (phi + c dt omega / 2) = dt v_bar sin(psi) (phi_bar + c dt w_bar / 2)
-        y+ - y - dt sin(psi) v - dt v_bar cos(psi) (phi + c dt omega / 2) = -dt v_bar cos(psi) (...)
+        x+ - x - dt cos(psi) v + dt v_bar sin(psi) (phi + c dt omega / 2)
+            = dt v_bar sin(psi) (phi_bar + c dt w_bar / 2)
+        y+ - y - dt sin(psi) v - dt v_bar cos(psi) (phi + c dt omega / 2)
+            = -dt v_bar cos(psi) (phi_bar + c dt w_bar / 2)
 
     with ``c`` = 1 for midpoint, 0 for Euler. Returns, for the x and the y row, the coefficients of
     ``v``, ``phi`` and ``omega`` and the right-hand side.
