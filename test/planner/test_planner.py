@@ -187,3 +187,13 @@ def test_every_plan_on_random_scenarios_is_safe_on_raw_geometry(
         )
         if f.collisions == 0 and f.arena_exits == 0:
             poses = noisy
+
+
+def test_robot_next_to_the_arena_wall_stays_inside() -> None:
+    """The arena family: a goal at the wall pulls, the body stays inside (radius + margin)."""
+    s = scen([{"id": "r", "radius": 0.08, "start": [0.0, 1.3, 1.5708], "goal": [1.0, 1.4]}])
+    res = make_planner(s).plan(0.0, s.starts)
+    assert res.status.is_new_plan
+    y = res.plan.states[0, :, 1]
+    assert y.max() <= 1.5 - 0.08 + 1e-9
+    assert not check_plan(res.plan, s.radii, s.obstacles, s.arena, s.d_min)
