@@ -23,7 +23,7 @@ install: $(VENV)/.installed
 install-test: $(VENV)/.installed-test
 
 demo: install
-	$(BIN)/formation-sim $(SCENARIO) --planner milp --out $(OUT)
+	$(BIN)/formation-demo --scenario config/scenarios/seed_4.yaml --out $(OUT)
 
 lint: install-test
 	$(BIN)/ruff check src test

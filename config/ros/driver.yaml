@@ -1,0 +1,38 @@
+# jetbot-driver parameters, with their defaults (jetbot_driver.settings.DriverSettings).
+#   jetbot-driver --ros-args -r __ns:=/jetbot1 --params-file config/ros/driver.yaml
+# Every key is optional: a driver started with no parameters file uses exactly these values.
+/**:
+  ros__parameters:
+    control_rate_hz: 20.0          # Hz: control loop and cmd_vel rate (a stop comes within one period)
+    timeouts:
+      pose_timeout_s: 0.5          # s: newest pose older than this (stamp or arrival) -> zero velocity
+      plan_timeout_s: 1.5          # s: plan older than this (header stamp or arrival) -> zero velocity
+    limits:                        # the robot's command limits (every command is saturated to them)
+      v_max: 0.3                   # m/s
+      omega_max: 2.0               # rad/s
+      v_min: 0.0                   # m/s (0: never drive backwards)
+    gains:                         # Kanayama tracking law (jetbot_driver.controller.TrackingGains)
+      k_x: 2.0                     # 1/s, along-track
+      k_y: 40.0                    # 1/m^2, cross-track
+      k_theta: 6.0                 # 1/m, heading
+      k_rho: 1.5                   # 1/s, point stabilisation (reference at rest)
+      k_alpha: 3.0                 # 1/s, point stabilisation turn
+      v_rest: 0.002                # m/s: slower reference counts as at rest
+      arrive_tolerance: 0.01       # m: at rest this close to the reference -> stop
+      turn_in_place: 0.5           # rad: at rest, turn on the spot above this bearing error
+      heading_tolerance: 0.05      # rad: at rest on the point, no heading correction below this
+    latency_compensation: true     # predict the pose from its capture stamp to now with the sent commands
+    cmd_vel_stamped: false         # true: publish geometry_msgs/TwistStamped (Nav2, ros2_control)
+    base_frame: base_link          # frame_id of a stamped command
+    status_period_s: 0.5           # s: driver_status period (also sent on every change)
+    motors:
+      backend: none                # none (publish cmd_vel only) | motorkit (Adafruit motor HAT, [jetbot] extra)
+      wheel_separation_m: 0.1016   # m
+      wheel_diameter_m: 0.060325   # m
+      max_wheel_speed_radps: 20.0  # rad/s of a wheel at throttle 1 (calibrate on your robot)
+      left_channel: 1              # motor HAT channel of the left wheel (1..4)
+      right_channel: 2             # motor HAT channel of the right wheel (1..4)
+      i2c_address: 96              # 0x60, the HAT's default
+      left_scale: 1.0              # trim of the left motor (-1 reverses it)
+      right_scale: 1.0             # trim of the right motor (-1 reverses it)
+      min_throttle: 0.0            # dead band: smallest non-zero throttle sent

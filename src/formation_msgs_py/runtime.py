@@ -1,0 +1,227 @@
+"""How the stack's entry scripts run their rclpy nodes (imports rclpy).
+
+Entry points
+------------
+:func:`declare_settings`
+    Declare one ROS parameter per field of a frozen settings dataclass (nested dataclasses become
+    dotted names: ``gains.k_x``), with the field's default, and build the dataclass from the values with
+    :func:`formation_planner.config.from_mapping` (so a bad value raises an error naming the parameter
+    and the value).
+:func:`run_nodes`
+    The ros2/examples ``executors/composed.py`` pattern: ``rclpy.init(args=sys.argv)`` (so
+    ``--ros-args --params-file FILE`` and ``-r __ns:=/x`` work), build the nodes, spin them, and clean up
+    in ``finally`` with ``rclpy.try_shutdown()``. SIGINT and SIGTERM are handled here rather than by
+    rclpy, so that each node's ``on_shutdown()`` (the driver's zero command and motor stop) runs while
+    the context is still valid, before the nodes are destroyed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import signal
+import sys
+import threading
+import traceback
+import typing
+from collections.abc import Callable, Sequence
+from enum import Enum
+from types import FrameType, UnionType
+from typing import Any, TypeVar
+
+T = TypeVar("T")
+
+
+def _field_type(tp: Any) -> Any:
+    origin = typing.get_origin(tp)
+    if origin in (typing.Union, UnionType):
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        return args[0]
+    return tp
+
+
+def settings_parameters(cls: type, prefix: str = "") -> dict[str, tuple[Any, str]]:
+    """``{parameter name: (default, description)}`` of a settings dataclass (nested ones flattened)."""
+    assert dataclasses.is_dataclass(cls)
+    hints = typing.get_type_hints(cls)
+    out: dict[str, tuple[Any, str]] = {}
+    for f in dataclasses.fields(cls):
+        tp = _field_type(hints[f.name])
+        name = f"{prefix}{f.name}"
+        if dataclasses.is_dataclass(tp) and isinstance(tp, type):
+            out.update(settings_parameters(tp, name + "."))
+            continue
+        if f.default is not dataclasses.MISSING:
+            default = f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            default = f.default_factory()
+        else:
+            raise TypeError(f"settings field {name} needs a default to become a ROS parameter")
+        if isinstance(default, Enum):
+            default = default.value
+        if isinstance(default, tuple):
+            default = list(default)
+        out[name] = (default, str(f.metadata.get("doc", "")))
+    return out
+
+
+def _nest(flat: dict[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in flat.items():
+        parts = k.split(".")
+        d = out
+        for p in parts[:-1]:
+            d = d.setdefault(p, {})
+        d[parts[-1]] = v
+    return out
+
+
+def declare_settings(node: Any, cls: type[T], where: str = "parameters") -> T:
+    """Declare ``cls``'s fields as parameters of ``node`` and return the validated settings.
+
+    Parameters take any type on the wire (``dynamic_typing``): the value is checked by
+    ``from_mapping``, which accepts ``1`` for a float and names the parameter in its error.
+
+    Raises
+    ------
+    formation_planner.exceptions.ScenarioError
+        For a value of the wrong type or out of range (message: parameter name and value).
+    """
+    from rcl_interfaces.msg import ParameterDescriptor
+    from rclpy.parameter import Parameter
+
+    from formation_planner.config import from_mapping
+    from formation_planner.exceptions import ScenarioError
+
+    values: dict[str, Any] = {}
+    for name, (default, doc) in settings_parameters(cls).items():
+        desc = ParameterDescriptor(description=doc, dynamic_typing=True)
+        if isinstance(default, list) and not default:
+            p = node.declare_parameter(
+                name, Parameter.Type.STRING_ARRAY, ParameterDescriptor(description=doc)
+            )
+            v = p.value if p.value is not None else []
+        elif default is None:
+            p = node.declare_parameter(name, None, desc)
+            v = p.value
+        else:
+            p = node.declare_parameter(name, default, desc)
+            v = p.value
+        if isinstance(v, (list, tuple)) or type(v).__name__ == "array":
+            v = list(v)
+        values[name] = v
+    try:
+        return from_mapping(cls, _nest(values), "parameters")
+    except (
+        ScenarioError
+    ) as ex:  # "parameters.limits.v_max must be ..." -> "parameter limits.v_max must be ..."
+        raise ScenarioError(f"{where}: {str(ex).replace('parameters.', 'parameter ', 1)}") from None
+
+
+class _Stop:
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        self.signal: int | None = None
+        self.error: BaseException | None = None
+
+    def handler(self, signum: int, frame: FrameType | None) -> None:
+        self.signal = signum
+        self.event.set()
+
+
+def run_nodes(
+    prog: str,
+    build: Callable[[], Sequence[Any]],
+    argv: Sequence[str] | None = None,
+    multithreaded: bool = False,
+    num_threads: int | None = None,
+    errors: tuple[type[BaseException], ...] = (),
+) -> int:
+    """Initialise rclpy with ``argv`` (default ``sys.argv``), build and spin nodes until SIGINT/SIGTERM.
+
+    ``build`` returns the nodes; a node may define ``on_shutdown()`` (called first on exit, while
+    publishing still works) and a ``done`` attribute (the nodes stop once one of them is done).
+    Exceptions of the types in ``errors`` (and ``FormationError``) raised while
+    building print ``prog: error: message`` and return 2, without a traceback.
+
+    Returns the exit status: 0 after a signal or an external shutdown, 1 when a callback raised.
+    """
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, MultiThreadedExecutor, SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    from formation_planner.exceptions import FormationError
+
+    args = list(sys.argv if argv is None else argv)
+    stop = _Stop()
+    old = {s: signal.signal(s, stop.handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    nodes: list[Any] = []
+    executor: Any = None
+    spinner: threading.Thread | None = None
+    status = 0
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        try:
+            nodes = list(build())
+        except (FormationError, *errors) as ex:  # type: ignore[misc]
+            print(f"{prog}: error: {ex}", file=sys.stderr)
+            return 2
+        executor = (
+            MultiThreadedExecutor(num_threads=num_threads) if multithreaded else SingleThreadedExecutor()
+        )
+        for n in nodes:
+            executor.add_node(n)
+
+        def spin() -> None:
+            try:
+                executor.spin()
+            except ExternalShutdownException:
+                pass
+            except BaseException as ex:  # a callback raised: report it and stop the process
+                stop.error = ex
+                traceback.print_exc()
+            finally:
+                stop.event.set()
+
+        spinner = threading.Thread(target=spin, name=f"{prog}-executor", daemon=True)
+        spinner.start()
+        while not stop.event.wait(0.1):
+            if not rclpy.ok() or any(getattr(n, "done", False) for n in nodes):
+                break
+        if stop.error is not None:
+            status = 1
+    finally:
+        for n in reversed(nodes):
+            hook = getattr(n, "on_shutdown", None)
+            if callable(hook):
+                try:
+                    hook()
+                except Exception:
+                    traceback.print_exc()
+        if executor is not None:
+            executor.shutdown(timeout_sec=2.0)
+        if spinner is not None:
+            spinner.join(timeout=2.0)
+        # rclpy's Executor.shutdown does not wait for callbacks still running on a
+        # MultiThreadedExecutor's pool (rclpy 7.1: it sets _is_shutdown, then tests it); wait for them
+        # before the nodes are destroyed under them.
+        pool = getattr(executor, "_executor", None)
+        if pool is not None and hasattr(pool, "shutdown"):
+            pool.shutdown(wait=True)
+        for n in nodes:
+            try:
+                n.destroy_node()
+            except Exception:
+                traceback.print_exc()
+        rclpy.try_shutdown()
+        for s, h in old.items():
+            signal.signal(s, h)
+    return status
+
+
+def split_own_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
+    """``(own arguments, ROS arguments)``: the script's options before ``--ros-args``, and the rest."""
+    a = list(argv)
+    if "--ros-args" in a:
+        i = a.index("--ros-args")
+        return a[:i], a[i:]
+    return a, []

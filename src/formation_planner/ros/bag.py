@@ -1,0 +1,168 @@
+"""rosbag2 recordings in MCAP storage, with ``rosbags`` (no rclpy needed).
+
+A recording ``run.mcap`` is a rosbag2 directory (what ``ros2 bag record -s mcap -o run.mcap`` makes):
+``run.mcap/metadata.yaml`` plus the MCAP file ``run.mcap/run.mcap.mcap``. ``rosbags.highlevel.AnyReader``
+and ``ros2 bag play`` read it; message definitions are embedded, serialisation is CDR (the bytes
+rclpy sends on the wire, so a recorder writes what it receives unchanged).
+
+Entry points
+------------
+:class:`BagWriter`
+    Thread-safe writer: ``write(topic, msgtype, t_ns, cdr_bytes)``; connections are added on first use
+    with the ROS 2 Jazzy definitions of ``rosbags.typesys``.
+:func:`read_messages`
+    ``(topic, msgtype, log_time_ns, message)`` in log-time order, messages deserialised by rosbags
+    (attribute access like rclpy messages).
+:func:`read_raw`
+    The same with the raw CDR bytes.
+:func:`topic_counts`
+    ``{(topic, msgtype): count}`` of a recording.
+"""
+
+from __future__ import annotations
+
+import shutil
+import threading
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import Any, Literal
+
+#: rosbag2 metadata version written (Jazzy's rosbag2 writes 9).
+BAG_VERSION: Literal[8, 9] = 9
+
+
+class BagError(RuntimeError):
+    """A recording that cannot be written or read (message names the path)."""
+
+
+def typestore() -> Any:
+    """The ROS 2 Jazzy type store of rosbags (falls back to the latest one if Jazzy is unknown)."""
+    from rosbags.typesys import Stores, get_typestore
+
+    store = getattr(Stores, "ROS2_JAZZY", None) or Stores.LATEST
+    return get_typestore(store)
+
+
+def prepare_output(path: Path, overwrite: bool) -> None:
+    """Make room for a new recording at ``path`` (rosbags never overwrites)."""
+    if not path.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        return
+    if not overwrite:
+        raise BagError(f"{path} exists already (remove it, or pass --overwrite)")
+    if path.is_dir() and (path / "metadata.yaml").exists():
+        shutil.rmtree(path)
+    elif path.is_file():
+        path.unlink()
+    else:
+        raise BagError(f"{path} exists and is not a rosbag2 recording: not overwriting it")
+
+
+class BagWriter:
+    """A rosbag2 MCAP recording being written (use as a context manager, or call :meth:`close`)."""
+
+    def __init__(self, path: str | Path, overwrite: bool = False) -> None:
+        from rosbags.rosbag2 import StoragePlugin, Writer
+
+        self.path = Path(path)
+        prepare_output(self.path, overwrite)
+        self._store = typestore()
+        self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self._connections: dict[tuple[str, str], Any] = {}
+        self._lock = threading.Lock()
+        self.counts: dict[str, int] = {}
+        self.closed = False
+
+    def has_type(self, msgtype: str) -> bool:
+        return msgtype in self._store.types
+
+    def write(self, topic: str, msgtype: str, t_ns: int, data: bytes) -> None:
+        """Write one CDR-serialised message received at ``t_ns`` (ns since the epoch)."""
+        with self._lock:
+            if self.closed:
+                return
+            key = (topic, msgtype)
+            con = self._connections.get(key)
+            if con is None:
+                if msgtype not in self._store.types:
+                    raise BagError(f"cannot record {topic}: message type {msgtype} unknown to rosbags")
+                con = self._writer.add_connection(topic, msgtype, typestore=self._store)
+                self._connections[key] = con
+            self._writer.write(con, int(t_ns), bytes(data))
+            self.counts[topic] = self.counts.get(topic, 0) + 1
+
+    def write_message(self, topic: str, msgtype: str, t_ns: int, msg: Any) -> None:
+        """Serialise a rosbags message object (e.g. from :func:`read_messages`) and write it."""
+        self.write(topic, msgtype, t_ns, self._store.serialize_cdr(msg, msgtype))
+
+    def close(self) -> None:
+        with self._lock:
+            if not self.closed:
+                self.closed = True
+                self._writer.close()
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def _reader(path: Path) -> Any:
+    from rosbags.highlevel import AnyReader
+
+    if not path.exists():
+        raise BagError(f"no recording at {path}")
+    return AnyReader([path], default_typestore=typestore())
+
+
+def read_raw(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[tuple[str, str, int, bytes]]:
+    """``(topic, msgtype, log_time_ns, cdr_bytes)`` of a recording, in log-time order."""
+    p = Path(path)
+    want = set(topics) if topics is not None else None
+    try:
+        with _reader(p) as r:
+            cons = [c for c in r.connections if want is None or c.topic in want]
+            if not cons:  # rosbags reads every connection when given none
+                return
+            for con, t, raw in r.messages(connections=cons):
+                yield con.topic, con.msgtype, int(t), bytes(raw)
+    except BagError:
+        raise
+    except Exception as ex:  # rosbags raises several types for unreadable files
+        raise BagError(f"cannot read {p}: {ex}") from ex
+
+
+def read_messages(
+    path: str | Path, topics: Iterable[str] | None = None
+) -> Iterator[tuple[str, str, int, Any]]:
+    """``(topic, msgtype, log_time_ns, message)`` of a recording, in log-time order."""
+    p = Path(path)
+    want = set(topics) if topics is not None else None
+    try:
+        with _reader(p) as r:
+            cons = [c for c in r.connections if want is None or c.topic in want]
+            if not cons:  # rosbags reads every connection when given none
+                return
+            for con, t, raw in r.messages(connections=cons):
+                yield con.topic, con.msgtype, int(t), r.deserialize(raw, con.msgtype)
+    except BagError:
+        raise
+    except Exception as ex:
+        raise BagError(f"cannot read {p}: {ex}") from ex
+
+
+def topic_counts(path: str | Path) -> dict[tuple[str, str], int]:
+    """``{(topic, msgtype): message count}`` of a recording."""
+    p = Path(path)
+    out: dict[tuple[str, str], int] = {}
+    try:
+        with _reader(p) as r:
+            for c in r.connections:
+                out[(c.topic, c.msgtype)] = out.get((c.topic, c.msgtype), 0) + int(c.msgcount)
+    except BagError:
+        raise
+    except Exception as ex:
+        raise BagError(f"cannot read {p}: {ex}") from ex
+    return out

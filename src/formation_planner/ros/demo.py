@@ -1,0 +1,453 @@
+"""``formation-demo --scenario FILE --out DIR``: the whole stack on simulated JetBots, as separate processes.
+
+Usage::
+
+    formation-demo --scenario config/scenarios/seed_4.yaml --out out/demo
+    formation-demo --scenario config/scenarios/seed_4.yaml --out /tmp/d --pose-noise 0.003 --no-gif
+
+What it does:
+
+1. starts ``formation-sim-node``, ``formation-planner`` and one ``jetbot-driver`` per robot (namespace
+   = robot id) as separate processes, each in its own process group, logs in ``DIR/logs/``;
+2. records the stack's topics in-process (:class:`formation_planner.ros.record.Recorder`) to
+   ``DIR/run.mcap`` (a rosbag2 MCAP recording);
+3. waits until the planner has every robot's pose and every driver reports, then sends the scenario's
+   goal formation on ``/formation/goal`` (explicit slots, the scenario's leader) and waits for it to be
+   accepted;
+4. waits for ``/formation/status`` to say ``goal_reached`` (or ``--time-limit``), records one more
+   second of the robots holding, then stops every process it started (SIGINT, so that the drivers
+   command zero; SIGKILL after 5 s) and closes the recording;
+5. writes ``DIR/report.json`` (the format of ``formation-sim``, trajectories resampled from the
+   recorded ``/<id>/pose`` messages), ``DIR/trajectories.png`` and ``DIR/animation.gif``.
+
+DDS isolation: the simulated robots use the same topic names as real ones, so the run takes its own
+``ROS_DOMAIN_ID`` (derived from the process id, never the shell's, which may be a lab's; ``--domain-id``
+to choose one) and ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``.
+
+Exit status: 0 when every robot reached its goal without collision, 1 otherwise (the outputs are written
+either way), 2 for bad input, 3 when the stack did not start, 130 when interrupted.
+
+Entry point: :func:`main`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import ctypes
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any
+
+from formation_msgs_py import names
+from formation_msgs_py.status import PlannerState, PlannerStatus
+
+PROG = "formation-demo"
+#: Seconds the demo keeps recording after the goal is reached (the robots holding).
+SETTLE_S = 1.0
+#: Seconds between SIGINT and SIGKILL when stopping a process.
+STOP_GRACE_S = 5.0
+#: Default goal tolerance of the planner node (``goal_tolerance_m``), m.
+GOAL_TOLERANCE_M = 0.03
+
+
+def _die_with_parent() -> None:  # runs in the child between fork and exec (Linux): SIGTERM if we die
+    with contextlib.suppress(Exception):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+
+
+@dataclass
+class Child:
+    name: str
+    cmd: list[str]
+    proc: subprocess.Popen[bytes]
+    log: IO[bytes]
+
+
+class Launcher:
+    """Starts processes in their own process groups and stops every one of them."""
+
+    def __init__(self, log_dir: Path, env: dict[str, str]) -> None:
+        self.log_dir = log_dir
+        self.env = env
+        self.children: list[Child] = []
+        self.exit_codes: dict[str, int | None] | None = None
+
+    def start(self, name: str, cmd: list[str]) -> Child:
+        log = (self.log_dir / f"{name}.log").open("wb")
+        proc = subprocess.Popen(
+            cmd,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            env=self.env,
+            start_new_session=True,
+            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
+        )
+        c = Child(name, cmd, proc, log)
+        self.children.append(c)
+        return c
+
+    def dead(self) -> list[Child]:
+        return [c for c in self.children if c.proc.poll() is not None]
+
+    def stop_all(self, grace: float = STOP_GRACE_S) -> dict[str, int | None]:
+        """SIGINT every process group, SIGKILL what is left after ``grace`` s; returns exit codes.
+        Calling it again returns the same codes."""
+        if self.exit_codes is not None:
+            return self.exit_codes
+        for c in self.children:
+            if c.proc.poll() is None:
+                with contextlib.suppress(ProcessLookupError, PermissionError):
+                    os.killpg(c.proc.pid, signal.SIGINT)
+        end = time.monotonic() + grace
+        for c in self.children:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                c.proc.wait(timeout=max(0.0, end - time.monotonic()))
+        for c in self.children:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(c.proc.pid, signal.SIGKILL)  # the group too, in case a child forked
+            if c.proc.poll() is None:
+                c.proc.wait(timeout=5.0)
+            c.log.close()
+        self.exit_codes = {c.name: c.proc.returncode for c in self.children}
+        return self.exit_codes
+
+
+def _script(name: str, module: str) -> list[str]:
+    exe = Path(sys.executable).parent / name
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", module]
+
+
+def demo_domain_id(pid: int, shell_domain: str | None) -> int:
+    """A DDS domain for a run: ``pid % 90 + 5``, never the shell's ``ROS_DOMAIN_ID`` (a lab's)."""
+    d = pid % 90 + 5
+    if shell_domain is not None and shell_domain.strip() == str(d):
+        d = (d - 5 + 1) % 90 + 5
+    return d
+
+
+def ros_environment(domain_id: int | None) -> dict[str, str]:
+    """The environment of the run: its own DDS domain, on localhost only.
+
+    The simulated robots publish the same topics as real ones (``/jetbot1/pose``...), so the run never
+    joins the shell's domain (where a real planner or real JetBots may be listening) unless
+    ``domain_id`` says so, and discovery stays on this machine.
+    """
+    env = dict(os.environ)
+    if domain_id is None:
+        domain_id = demo_domain_id(os.getpid(), os.environ.get("ROS_DOMAIN_ID"))
+    env["ROS_DOMAIN_ID"] = str(domain_id)
+    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    env.setdefault("MPLBACKEND", "Agg")
+    env["PYTHONUNBUFFERED"] = "1"
+    return env
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
+    p.add_argument("--scenario", required=True, help="scenario YAML (config/scenarios/*.yaml)")
+    p.add_argument("--out", required=True, help="output directory (run.mcap, report.json, figures, logs/)")
+    p.add_argument(
+        "--planner", choices=["scenario", "milp", "ccilq"], default="scenario", help="planner kind"
+    )
+    p.add_argument(
+        "--time-limit", type=float, help="seconds to reach the goal (default: from the path lengths)"
+    )
+    p.add_argument("--startup-timeout", type=float, default=60.0, help="seconds for the stack to come up")
+    p.add_argument("--pose-noise", type=float, default=0.0, help="simulated pose noise (std), m")
+    p.add_argument("--slip", type=float, default=0.0, help="simulated wheel slip (fraction of speed lost)")
+    p.add_argument("--cmd-latency", type=float, default=0.0, help="simulated command latency, s")
+    p.add_argument("--pose-latency", type=float, default=0.0, help="simulated pose latency, s")
+    p.add_argument(
+        "--domain-id", type=int, help="ROS_DOMAIN_ID of the run (default: from the pid, never the shell's)"
+    )
+    p.add_argument("--no-gif", action="store_true", help="skip the animation")
+    p.add_argument("--no-png", action="store_true", help="skip the trajectory plot")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    return p
+
+
+class _Watch:
+    """Status and driver reports seen by the demo's node."""
+
+    def __init__(self) -> None:
+        self.lock = threading.Lock()
+        self.drivers: dict[str, dict[str, Any]] = {}
+
+    def on_driver(self, rid: str, msg: Any) -> None:
+        with contextlib.suppress(ValueError):
+            d = json.loads(msg.data)
+            with self.lock:
+                self.drivers[rid] = d
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``formation-demo``."""
+    args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
+    wall0 = time.monotonic()
+    from ..exceptions import FormationError
+    from ..planner import plan_duration_hint
+    from ..scenario import load_scenario
+
+    try:
+        scen_path = Path(args.scenario).resolve()
+        scen = load_scenario(scen_path)
+    except FormationError as ex:
+        print(f"{PROG}: error: {ex}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    log_dir = out / "logs"
+    log_dir.mkdir(parents=True, exist_ok=True)
+    env = ros_environment(args.domain_id)
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+    time_limit = args.time_limit if args.time_limit is not None else plan_duration_hint(scen)
+    ids = list(scen.ids)
+    lim = scen.limits
+    sim_cmd = [
+        *_script("formation-sim-node", "formation_planner.ros.sim_node"),
+        "--ros-args",
+        "-p", f"scenario_file:={scen_path}",
+        "-p", f"pose_noise_m:={float(args.pose_noise)}",
+        "-p", f"slip:={float(args.slip)}",
+        "-p", f"cmd_latency_s:={float(args.cmd_latency)}",
+        "-p", f"pose_latency_s:={float(args.pose_latency)}",
+    ]  # fmt: skip
+    planner_cmd = [
+        *_script("formation-planner", "formation_planner.ros.planner_node"),
+        "--ros-args",
+        "-p", f"scenario_file:={scen_path}",
+        "-p", f"planner:={args.planner}",
+        "-p", f"goal_tolerance_m:={GOAL_TOLERANCE_M}",
+    ]  # fmt: skip
+    launcher = Launcher(log_dir, env)
+    stop = {"signal": 0}
+
+    def on_signal(signum: int, frame: object) -> None:
+        stop["signal"] = signum
+
+    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    print(
+        f"{PROG}: {scen.name} with {len(ids)} robots, ROS_DOMAIN_ID={env['ROS_DOMAIN_ID']}, "
+        f"time limit {time_limit:.0f} s, output {out}",
+        flush=True,
+    )
+    # Start the processes before this one creates DDS threads (fork with threads is unsafe).
+    launcher.start("sim", sim_cmd)
+    launcher.start("planner", planner_cmd)
+    for rid in ids:
+        launcher.start(
+            f"driver_{rid}",
+            [
+                *_script("jetbot-driver", "jetbot_driver.cli"),
+                "--ros-args",
+                "-r", f"__ns:=/{rid}",
+                "-p", f"limits.v_max:={float(lim.v_max)}",
+                "-p", f"limits.omega_max:={float(lim.omega_max)}",
+                "-p", f"limits.v_min:={float(lim.v_min)}",
+            ],
+        )  # fmt: skip
+    outcome = "not started"
+    status = 3
+    bag_path = out / "run.mcap"
+    exit_codes: dict[str, int | None] = {}
+    try:
+        outcome = _run(args, scen, ids, launcher, bag_path, time_limit, stop, wall0)
+    finally:
+        exit_codes = launcher.stop_all()
+        for s, h in old.items():
+            signal.signal(s, h)
+    if outcome in ("bad_start", "no_goal"):
+        print(f"{PROG}: the stack did not come up; see {log_dir}/", file=sys.stderr)
+        for name, code in exit_codes.items():
+            print(f"  {name}: exit {code}", file=sys.stderr)
+        return 3
+    try:
+        report = _write_report(args, scen, bag_path, out, time.monotonic() - wall0, exit_codes, outcome)
+    except (ValueError, OSError) as ex:
+        print(f"{PROG}: error: cannot build the report from {bag_path}: {ex}", file=sys.stderr)
+        return 1
+    from ..outputs import summary_text
+
+    print(summary_text(report))
+    wrote = ["run.mcap", "report.json"] + ([] if args.no_png else ["trajectories.png"])
+    wrote += [] if args.no_gif else ["animation.gif"]
+    files = ", ".join(str(out / w) for w in wrote)
+    print(f"  outcome {outcome}; wall {time.monotonic() - wall0:.1f} s; wrote {files}")
+    if stop["signal"]:
+        return 130
+    s = report["summary"]
+    status = 0 if s["reached"] and s["collisions"] == 0 else 1
+    return status
+
+
+def _run(
+    args: argparse.Namespace,
+    scen: Any,
+    ids: list[str],
+    launcher: Launcher,
+    bag_path: Path,
+    time_limit: float,
+    stop: dict[str, int],
+    wall0: float,
+) -> str:
+    """Record, send the goal, wait for the outcome (``goal_reached``, ``time_limit``, ``bad_start``...)."""
+    import functools
+
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.signals import SignalHandlerOptions
+    from std_msgs.msg import String
+
+    from formation_msgs_py.qos import profile
+
+    from .bag import BagWriter
+    from .goal_cli import GoalSender
+    from .goals import scenario_goal
+    from .record import Recorder
+
+    rclpy.init(args=[PROG], signal_handler_options=SignalHandlerOptions.NO)
+    node = Node(names.DEMO_NODE)
+    writer = BagWriter(bag_path, overwrite=True)
+    topics: dict[str, str | None] = {}
+    for rid in ids:
+        for kind, (msgtype, _) in names.ROBOT_TOPICS.items():
+            topics[names.robot_topic(rid, kind)] = msgtype
+    for t in (names.GOAL_TOPIC, names.STATUS_TOPIC, names.MARKERS_TOPIC):
+        topics[t] = names.FORMATION_TOPICS[t][0]
+    Recorder(node, writer, topics)
+    sender = GoalSender(node)
+    watch = _Watch()
+    for rid in ids:
+        node.create_subscription(
+            String,
+            names.driver_status_topic(rid),
+            functools.partial(watch.on_driver, rid),
+            profile(names.subscription_qos(names.DRIVER_STATUS_QOS)),
+        )
+    executor = SingleThreadedExecutor()  # light callbacks; none in flight once spin() has returned
+    executor.add_node(node)
+    spinner = threading.Thread(target=executor.spin, name="demo-executor", daemon=True)
+    spinner.start()
+
+    def say(msg: str) -> None:
+        if not args.quiet:
+            print(f"{PROG}: [{time.monotonic() - wall0:6.1f} s] {msg}", flush=True)
+
+    def broken() -> str | None:
+        if stop["signal"]:
+            return "interrupted"
+        dead = launcher.dead()
+        if dead:
+            return "process(es) exited early: " + ", ".join(f"{c.name} ({c.proc.returncode})" for c in dead)
+        return None
+
+    def wait_for(pred: Callable[[], bool], timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if pred():
+                return True
+            if broken():
+                return False
+            time.sleep(0.05)
+        return False
+
+    try:
+        say(f"started {', '.join(c.name for c in launcher.children)}; waiting for the stack")
+
+        def ready() -> bool:
+            st = sender.status
+            with watch.lock:
+                drivers = set(watch.drivers)
+            return st is not None and st.state is not PlannerState.WAITING_FOR_POSES and drivers >= set(ids)
+
+        if not wait_for(ready, args.startup_timeout):
+            say(f"the stack did not come up: {broken() or 'timeout'}; last status {sender.status}")
+            return "interrupted" if stop["signal"] else "bad_start"
+        gid = f"{PROG}-{os.getpid()}"
+        ok, msg = sender.send(scenario_goal(scen, gid), timeout=20.0)
+        say(f"goal {msg}")
+        if not ok:
+            return "no_goal"
+        end = time.monotonic() + time_limit
+        last_print = 0.0
+        outcome = "time_limit"
+        while time.monotonic() < end:
+            why = broken()
+            if why:
+                outcome = why
+                break
+            st: PlannerStatus | None = sender.status
+            if (
+                st is not None
+                and st.state is PlannerState.GOAL_REACHED
+                and st.goal
+                and st.goal.get("id") == gid
+            ):
+                outcome = "goal_reached"
+                break
+            if st is not None and time.monotonic() - last_print > 5.0:
+                last_print = time.monotonic()
+                errs = ", ".join(f"{k} {v:.2f} m" for k, v in st.goal_errors_m.items())
+                med = st.solve_ms.get("median")
+                say(f"{st.state.value}: to goal {errs}; solve median {med} ms")
+            time.sleep(0.05)
+        say(f"{outcome}; recording {SETTLE_S:g} s more")
+        time.sleep(SETTLE_S)
+        return outcome
+    finally:
+        launcher.stop_all()  # while still recording: the bag ends with the drivers' zero commands
+        time.sleep(0.3)
+        executor.shutdown(timeout_sec=2.0)
+        spinner.join(timeout=3.0)
+        writer.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def _write_report(
+    args: argparse.Namespace,
+    scen: Any,
+    bag_path: Path,
+    out: Path,
+    wall_s: float,
+    exit_codes: dict[str, int | None],
+    outcome: str,
+) -> dict[str, Any]:
+    from ..outputs import run_view, write_outputs
+    from ..planner import make_planner
+    from ..sim import report_dict
+    from .bag import topic_counts
+    from .report import load_run, run_result
+
+    run = load_run(bag_path, scen.ids)
+    st = run.last_status or {}
+    kind = st.get("planner") or (scen.planner.kind.value if args.planner == "scenario" else args.planner)
+    dt = make_planner(scen, kind).dt
+    res = run_result(scen, run, kind, dt, GOAL_TOLERANCE_M, wall_s=wall_s)
+    report = report_dict(res)
+    counts = topic_counts(bag_path)
+    report["ros"] = {
+        "outcome": outcome,
+        "domain_id": int(os.environ.get("ROS_DOMAIN_ID", "0")),
+        "bag": str(bag_path),
+        "topics": {f"{t} [{m}]": n for (t, m), n in sorted(counts.items())},
+        "processes": exit_codes,
+        "wall_s": round(wall_s, 2),
+    }
+    view = run_view(res)
+    write_outputs(report, view, out, png=not args.no_png, gif=not args.no_gif)
+    return report
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,127 @@
+"""Goal requests (:class:`formation_msgs_py.goal.GoalRequest`) resolved against a scenario (pure).
+
+:func:`resolve_goal` turns a request into per-robot goals and a leader-follower formation, and checks
+them the way a scenario file's goals are checked (:meth:`Scenario.with_goals`): every robot known,
+every goal finite, inside the arena and clear of the obstacles inflated by the robot's radius, goals
+at least ``d_min`` apart. A shape's slots go to the robots by the assignment that minimises the total
+squared travel from their current positions (:func:`formation_planner.shapes.assign_slots`).
+
+:func:`goal_from_text` parses and resolves in one step; both raise :class:`GoalError` with the reason,
+which the planner node puts on ``/formation/status`` while the previous goal stays in force.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from types import MappingProxyType
+
+import numpy as np
+
+from formation_msgs_py.goal import GoalError, GoalRequest, parse_goal
+
+from ..exceptions import FormationError
+from ..scenario import Formation, Scenario
+from ..shapes import assign_slots, formation_slots
+
+
+@dataclass(frozen=True, eq=False)
+class ResolvedGoal:
+    """A validated goal: the request, each robot's goal (x, y), the formation, the scenario with them."""
+
+    request: GoalRequest
+    goals: Mapping[str, tuple[float, float]]
+    formation: Formation
+    scenario: Scenario
+
+
+def resolve_goal(
+    scen: Scenario,
+    req: GoalRequest,
+    positions: Mapping[str, Sequence[float]] | None = None,
+    goal_in_force: bool = True,
+) -> ResolvedGoal:
+    """Goals and formation of ``req`` for ``scen``'s robots.
+
+    Parameters
+    ----------
+    positions : mapping id -> (x, y, ...), optional
+        Current positions (for a shape's slot assignment and default heading); robots without one use
+        their scenario start.
+    goal_in_force : bool
+        False before the first goal: then explicit slots must name every robot.
+
+    Raises
+    ------
+    GoalError
+        Unknown robots or leader, a centre outside the arena, a shape that does not fit the number of
+        robots, goals outside the arena, inside an obstacle or closer than ``d_min``.
+    """
+    ids = scen.ids
+    leader = req.leader if req.leader is not None else scen.formation.leader
+    if leader not in ids:
+        raise GoalError(f"leader {leader!r} is not a robot; robots are {list(ids)}")
+    pos = {r.id: (float(r.start[0]), float(r.start[1])) for r in scen.robots}
+    for k, v in (positions or {}).items():
+        if k in pos:
+            pos[k] = (float(v[0]), float(v[1]))
+    goals: dict[str, tuple[float, float]]
+    if req.slots is not None:
+        unknown = sorted(k for k in req.slots if k not in ids)
+        if unknown:
+            raise GoalError(f"slots for unknown robot(s) {unknown}; robots are {list(ids)}")
+        if not goal_in_force:
+            missing = [i for i in ids if i not in req.slots]
+            if missing:
+                raise GoalError(f"the first goal must give every robot a slot; missing {missing}")
+        goals = {k: (float(v[0]), float(v[1])) for k, v in req.slots.items()}
+    else:
+        assert req.shape is not None and req.centre is not None
+        a = scen.arena
+        cx, cy = req.centre
+        if not a.contains((cx, cy)):
+            raise GoalError(
+                f"centre ({cx:.3f}, {cy:.3f}) is outside the arena "
+                f"x [{a.x_min}, {a.x_max}], y [{a.y_min}, {a.y_max}]"
+            )
+        starts = np.array([pos[i] for i in ids])
+        if req.heading is not None:
+            heading = req.heading
+        else:
+            travel = np.array(req.centre) - starts.mean(axis=0)
+            heading = math.atan2(travel[1], travel[0]) if float(np.linalg.norm(travel)) > 1e-9 else 0.0
+        try:
+            slots = formation_slots(req.shape, len(ids), req.spacing, req.centre, heading)
+        except FormationError as ex:
+            raise GoalError(str(ex)) from None
+        assign = assign_slots(starts, slots)
+        goals = {rid: (float(slots[k][0]), float(slots[k][1])) for rid, k in zip(ids, assign, strict=True)}
+    merged = {r.id: goals.get(r.id, (float(r.goal[0]), float(r.goal[1]))) for r in scen.robots}
+    lg = merged[leader]
+    offsets = {rid: (g[0] - lg[0], g[1] - lg[1]) for rid, g in merged.items() if rid != leader}
+    formation = Formation(leader, MappingProxyType(offsets))
+    try:
+        new = scen.with_goals(goals, formation)
+    except FormationError as ex:
+        raise GoalError(str(ex)) from None
+    return ResolvedGoal(req, MappingProxyType(goals), formation, new)
+
+
+def goal_from_text(
+    scen: Scenario,
+    text: str,
+    positions: Mapping[str, Sequence[float]] | None = None,
+    goal_in_force: bool = True,
+) -> ResolvedGoal:
+    """Parse a ``/formation/goal`` message and resolve it (raises GoalError with the reason)."""
+    return resolve_goal(scen, parse_goal(text), positions, goal_in_force)
+
+
+def scenario_goal(scen: Scenario, goal_id: str | None = None) -> GoalRequest:
+    """The scenario's own goals and leader as an explicit-slots request (what ``formation-demo`` sends)."""
+    return GoalRequest(
+        slots=MappingProxyType({r.id: (float(r.goal[0]), float(r.goal[1])) for r in scen.robots}),
+        leader=scen.formation.leader,
+        goal_id=goal_id,
+    )

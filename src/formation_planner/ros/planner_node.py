@@ -1,0 +1,261 @@
+"""``formation-planner``: the formation planner as a ROS 2 node on the base station.
+
+Usage::
+
+    formation-planner
+    formation-planner --ros-args --params-file config/ros/planner.yaml
+    formation-planner --ros-args -p scenario_file:=config/scenarios/seed_4.yaml -p planner:=milp
+
+Topics (relative names, so ``-r __ns:=/lab`` moves them all; types and QoS in
+:mod:`formation_msgs_py.names`):
+
+=========================  ===============================  ===========================================
+topic                      type                             direction
+=========================  ===============================  ===========================================
+``<id>/pose``              geometry_msgs/PoseStamped        subscribed, every robot of the scenario
+``formation/goal``         std_msgs/String (JSON)           subscribed (:mod:`formation_msgs_py.goal`)
+``<id>/plan``              nav_msgs/Path                    published per replan (or hold)
+``formation/status``       std_msgs/String (JSON)           published every tick
+                                                            (:mod:`formation_msgs_py.status`)
+``formation/markers``      visualization_msgs/MarkerArray   published every ``markers_period_s``
+=========================  ===============================  ===========================================
+
+Threads: pose and goal callbacks (a single-threaded executor) only store data under a short lock
+(goal messages are parsed and validated there, which takes microseconds to a millisecond); the replans
+run on a worker thread at ``replan_rate_hz``, so a 20-80 ms solve (or one cut at the planner's time
+limit) never delays a callback. Decisions (waiting, holding for stale robots, goal reached) are made
+by the pure :class:`formation_planner.ros.supervisor.Supervisor`; its docstring explains how ``t0`` is
+chosen (the newest pose stamp) and how latency is absorbed by the drivers.
+
+Entry point: :func:`main`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import sys
+import threading
+import time
+import traceback
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from formation_msgs_py import names
+from formation_msgs_py.convert import (
+    ConversionError,
+    markers_to_msg,
+    plan_to_paths,
+    pose_from_msg,
+    stamp_to_ns,
+    string_msg,
+)
+from formation_msgs_py.qos import profile
+from formation_msgs_py.runtime import declare_settings
+
+from ..planner import Planner, make_planner
+from ..scenario import Scenario, load_scenario
+from .settings import PlannerNodeSettings, resolve_config_path
+from .supervisor import Action, PoseSample, Supervisor, Tick
+
+PROG = "formation-planner"
+
+
+def configured_scenario(settings: PlannerNodeSettings) -> Scenario:
+    """The scenario file of ``settings`` with the MILP overrides applied."""
+    scen = load_scenario(resolve_config_path(settings.scenario_file, "scenario_file"))
+    milp = scen.planner.milp
+    if settings.safety_margin_m >= 0:
+        milp = dataclasses.replace(milp, safety_margin=settings.safety_margin_m)
+    if settings.time_limit_s > 0:
+        milp = dataclasses.replace(milp, time_limit=settings.time_limit_s)
+    if milp is not scen.planner.milp:
+        milp.validate("planner.milp (ROS parameter overrides)")
+        scen = dataclasses.replace(scen, planner=dataclasses.replace(scen.planner, milp=milp))
+    return scen
+
+
+class PlannerNode(Node):
+    """Formation planner node (see the module docstring).
+
+    Parameters
+    ----------
+    namespace : str
+        Node namespace.
+    parameter_overrides : list of rclpy Parameter, optional
+        Parameter values (tests); otherwise ``--ros-args -p`` / ``--params-file``.
+    """
+
+    def __init__(
+        self, namespace: str = "", parameter_overrides: list[Parameter] | None = None, **kwargs: Any
+    ) -> None:
+        super().__init__(
+            names.PLANNER_NODE, namespace=namespace, parameter_overrides=parameter_overrides, **kwargs
+        )
+        from geometry_msgs.msg import PoseStamped
+        from nav_msgs.msg import Path
+        from std_msgs.msg import String
+        from visualization_msgs.msg import MarkerArray
+
+        self.settings: PlannerNodeSettings = declare_settings(self, PlannerNodeSettings, "formation_planner")
+        s = self.settings
+        scen = configured_scenario(s)
+        self.planner: Planner = make_planner(scen, None if s.planner == "scenario" else s.planner)
+        self.scenario = scen
+        kind_settings = getattr(scen.planner, self.planner.kind.value, scen.planner.milp)
+        horizon = int(getattr(kind_settings, "horizon", scen.planner.milp.horizon))
+        self.supervisor = Supervisor(scen, s, self.planner.kind.value, self.planner.dt, horizon)
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._plan_pubs = {
+            rid: self.create_publisher(Path, names.relative(names.plan_topic(rid)), profile(names.PLAN_QOS))
+            for rid in scen.ids
+        }
+        self._status_pub = self.create_publisher(
+            String, names.relative(names.STATUS_TOPIC), profile(names.STATUS_QOS)
+        )
+        self._markers_pub = self.create_publisher(
+            MarkerArray, names.relative(names.MARKERS_TOPIC), profile(names.MARKERS_QOS)
+        )
+        pose_qos = profile(names.subscription_qos(names.POSE_QOS))
+        for rid in scen.ids:
+            self.create_subscription(
+                PoseStamped,
+                names.relative(names.pose_topic(rid)),
+                functools.partial(self._on_pose, rid),
+                pose_qos,
+            )
+        self.create_subscription(
+            String,
+            names.relative(names.GOAL_TOPIC),
+            self._on_goal,
+            profile(names.subscription_qos(names.GOAL_QOS)),
+        )
+        self._last_markers = -1e18
+        self._worker = threading.Thread(target=self._run, name="formation_planner_replan", daemon=True)
+        self._worker.start()
+        goals = (
+            "goals from the scenario file"
+            if s.use_scenario_goals
+            else "waiting for a goal on /formation/goal"
+        )
+        self.get_logger().info(
+            f"planning {list(scen.ids)} in scenario {scen.name} with {self.planner.kind.value} at "
+            f"{s.replan_rate_hz:g} Hz; {goals}"
+        )
+
+    def now_s(self) -> float:
+        return float(self.get_clock().now().nanoseconds) * 1e-9
+
+    # -- callbacks (never wait for a solve) -----------------------------------------------------------
+
+    def _on_pose(self, robot_id: str, msg: Any) -> None:
+        try:
+            x, y, th, stamp = pose_from_msg(msg)
+        except ConversionError as ex:
+            self.get_logger().warning(f"ignoring pose of {robot_id}: {ex}", throttle_duration_sec=5.0)
+            return
+        now = self.now_s()
+        ns = stamp_to_ns(msg.header.stamp)
+        sample = PoseSample(x, y, th, stamp, now, ns) if ns > 0 else PoseSample(x, y, th, now, now)
+        with self._lock:
+            self.supervisor.on_pose(robot_id, sample)
+
+    def _on_goal(self, msg: Any) -> None:
+        now = self.now_s()
+        with self._lock:
+            ok, why = self.supervisor.on_goal_text(str(msg.data), now)
+        if ok:
+            self.get_logger().info(why)
+        else:
+            self.get_logger().warning(f"goal rejected: {why}")
+
+    # -- the replan worker ------------------------------------------------------------------------------
+
+    def _run(self) -> None:
+        period = 1.0 / self.settings.replan_rate_hz
+        next_t = time.monotonic()
+        while not self._stop.is_set():
+            try:
+                self._replan_once()
+            except Exception as ex:  # keep replanning; report every unexpected failure
+                self.get_logger().error(f"replan failed: {type(ex).__name__}: {ex}\n{traceback.format_exc()}")
+                with self._lock:
+                    self.supervisor.on_plan_error(f"{type(ex).__name__}: {ex}")
+                self._publish_status(self.now_s())
+            next_t += period
+            delay = next_t - time.monotonic()
+            if delay < 0:  # overran: start the next tick now, do not try to catch up
+                next_t = time.monotonic()
+                delay = 0.0
+            self._stop.wait(delay)
+
+    def _replan_once(self) -> None:
+        now = self.now_s()
+        with self._lock:
+            tick: Tick = self.supervisor.tick(now)
+        if tick.goal_update is not None:
+            self.planner.set_goals(dict(tick.goal_update.goals), tick.goal_update.formation)
+        if tick.action is Action.PLAN:
+            assert tick.poses is not None
+            if tick.reset:
+                self.planner.reset()
+            result = self.planner.plan(tick.t0, tick.poses)
+            exact = tick.t0_ns if result.plan.t0 == tick.t0 else None
+            self._publish_plan(result.plan, exact)
+            with self._lock:
+                self.supervisor.on_plan_result(result, tick)
+        elif tick.action is Action.HOLD:
+            assert tick.hold is not None
+            self._publish_plan(tick.hold)
+            with self._lock:
+                self.supervisor.on_hold_published(tick)
+        now = self.now_s()
+        self._publish_status(now)
+        if now - self._last_markers >= self.settings.markers_period_s:
+            self._last_markers = now
+            with self._lock:
+                specs = self.supervisor.markers()
+            self._markers_pub.publish(markers_to_msg(specs, int(now * 1e9)))
+
+    def _publish_plan(self, plan: Any, t0_ns: int | None = None) -> None:
+        for rid, path in plan_to_paths(plan, t0_ns=t0_ns).items():
+            self._plan_pubs[rid].publish(path)
+
+    def _publish_status(self, now: float) -> None:
+        with self._lock:
+            text = self.supervisor.status(now).to_json()
+        self._status_pub.publish(string_msg(text))
+
+    # -- shutdown -------------------------------------------------------------------------------------
+
+    def on_shutdown(self) -> None:
+        self._stop.set()
+        if self._worker.is_alive():
+            self._worker.join(timeout=5.0)
+
+    def destroy_node(self) -> None:
+        self.on_shutdown()
+        super().destroy_node()
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``formation-planner``; returns the exit status (2 for bad parameters)."""
+    from formation_msgs_py.runtime import run_nodes, split_own_args
+
+    args = [PROG, *(sys.argv[1:] if argv is None else argv)]
+    own, _ = split_own_args(args[1:])
+    if own:
+        if own[0] in ("-h", "--help"):
+            print(__doc__)
+            return 0
+        print(f"{PROG}: error: unexpected arguments {own}; give parameters after --ros-args", file=sys.stderr)
+        return 2
+    # The solve runs on the node's worker thread, so a single-threaded executor never waits for it.
+    return run_nodes(PROG, lambda: [PlannerNode()], args, errors=(ImportError,))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,128 @@
+"""Typed settings of the base-station nodes (defaults here; ROS parameters override them).
+
+Each node declares one ROS parameter per field (:func:`formation_msgs_py.runtime.declare_settings`);
+``config/ros/planner.yaml`` and ``config/ros/sim.yaml`` list them with their defaults. Values are checked
+by :func:`formation_planner.config.from_mapping` (errors name the parameter and the value).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..exceptions import ScenarioError
+
+#: The repository root (for config paths given relative to it, e.g. ``config/scenarios/seed_4.yaml``).
+REPO_ROOT = Path(__file__).resolve().parents[3]
+#: Default scenario: the seed's lab (arena, obstacles, three JetBots).
+DEFAULT_SCENARIO = "config/scenarios/seed_4.yaml"
+
+
+def resolve_config_path(value: str, key: str) -> Path:
+    """``value`` as an existing file: absolute, relative to the working directory, or to the repository.
+
+    Raises
+    ------
+    ScenarioError
+        Naming ``key`` and the value when no such file exists.
+    """
+    p = Path(value).expanduser()
+    for cand in (p, Path.cwd() / p, REPO_ROOT / p) if not p.is_absolute() else (p,):
+        if cand.is_file():
+            return cand.resolve()
+    raise ScenarioError(f"{key}: no file {value!r} (looked in {Path.cwd()} and {REPO_ROOT})")
+
+
+@dataclass(frozen=True)
+class PlannerNodeSettings:
+    """Parameters of ``formation-planner``.
+
+    Attributes
+    ----------
+    scenario_file : str
+        Arena, obstacles, robots (ids, radii), limits, d_min and planner settings.
+    planner : str
+        ``milp``, ``ccilq`` or ``scenario`` (the scenario's ``planner.kind``).
+    replan_rate_hz : float
+        Replans per second (the solve runs on a worker thread, never in a callback), Hz.
+    pose_timeout_s : float
+        A robot whose newest pose is older than this is stale: an obstacle at its last position, and
+        every other robot holds, s.
+    goal_tolerance_m : float
+        Every robot this close to its goal: ``goal_reached``, the robots hold there, m.
+    goal_hysteresis : float
+        Planning resumes when a robot drifts farther than ``goal_tolerance_m`` times this.
+    hold_lead_s : float
+        A robot told to hold stops where its current plan puts it this far ahead (the time a plan takes
+        to reach the driver), so that it does not turn back for the distance it travels meanwhile, s.
+    markers_period_s : float
+        Period of ``/formation/markers``, s.
+    use_scenario_goals : bool
+        Start with the scenario file's goals in force (default: wait for a goal on ``/formation/goal``).
+    safety_margin_m : float
+        MILP ``safety_margin`` override, m (negative: the scenario's).
+    time_limit_s : float
+        MILP ``time_limit`` override per replan, s (zero or negative: the scenario's).
+    """
+
+    scenario_file: str = DEFAULT_SCENARIO
+    planner: str = field(default="scenario", metadata={"choices": ("scenario", "milp", "ccilq")})
+    replan_rate_hz: float = field(default=10.0, metadata={"gt": 0.0, "le": 100.0})
+    pose_timeout_s: float = field(default=0.5, metadata={"gt": 0.0})
+    goal_tolerance_m: float = field(default=0.03, metadata={"gt": 0.0})
+    goal_hysteresis: float = field(default=2.0, metadata={"ge": 1.0})
+    hold_lead_s: float = field(default=0.1, metadata={"ge": 0.0, "le": 2.0})
+    markers_period_s: float = field(default=0.5, metadata={"gt": 0.0})
+    use_scenario_goals: bool = False
+    safety_margin_m: float = -1.0
+    time_limit_s: float = 0.0
+
+
+@dataclass(frozen=True)
+class SimNodeSettings:
+    """Parameters of ``formation-sim-node`` (simulated JetBots).
+
+    Attributes
+    ----------
+    scenario_file : str
+        Robots (ids, start poses) and arena.
+    robots : tuple of str
+        Robots to simulate (empty: every robot of the scenario).
+    rate_hz : float
+        Pose rate (the camera's frame rate), Hz; the robots are integrated exactly between ticks.
+    pose_noise_m : float
+        Standard deviation of the measured position noise, m.
+    heading_noise_rad : float
+        Standard deviation of the measured heading noise, rad.
+    process_noise : float
+        Position noise of the motion while a robot moves, m / sqrt(s).
+    slip : float
+        Fraction of the commanded speeds lost (wheel slip): the robot moves at ``(1 - slip)`` of ``v``
+        and ``omega``.
+    cmd_latency_s : float
+        Time between a ``cmd_vel`` arriving and the wheels following it, s.
+    pose_latency_s : float
+        Time between a pose's capture (its stamp) and its publication (a tracker's processing), s.
+    seed : int
+        Seed of the noise.
+    publish_pose : bool
+        Publish ``/<id>/pose`` directly (false: poses come from a tracker rendering ``ground_truth``).
+    publish_ground_truth : bool
+        Publish the true pose on ``/<id>/ground_truth``.
+    cmd_vel_stamped : bool
+        Subscribe to ``TwistStamped`` commands instead of ``Twist``.
+    """
+
+    scenario_file: str = DEFAULT_SCENARIO
+    robots: tuple[str, ...] = ()
+    rate_hz: float = field(default=30.0, metadata={"gt": 0.0, "le": 1000.0})
+    pose_noise_m: float = field(default=0.0, metadata={"ge": 0.0})
+    heading_noise_rad: float = field(default=0.0, metadata={"ge": 0.0})
+    process_noise: float = field(default=0.0, metadata={"ge": 0.0})
+    slip: float = field(default=0.0, metadata={"ge": 0.0, "lt": 1.0})
+    cmd_latency_s: float = field(default=0.0, metadata={"ge": 0.0, "le": 5.0})
+    pose_latency_s: float = field(default=0.0, metadata={"ge": 0.0, "le": 5.0})
+    seed: int = 0
+    publish_pose: bool = True
+    publish_ground_truth: bool = True
+    cmd_vel_stamped: bool = False

@@ -1,0 +1,144 @@
+"""``formation-sim-node``: simulated JetBots for running the whole stack without hardware.
+
+Usage::
+
+    formation-sim-node
+    formation-sim-node --ros-args --params-file config/ros/sim.yaml
+    formation-sim-node --ros-args -p scenario_file:=config/scenarios/seed_4.yaml -p pose_noise_m:=0.003
+
+Every robot of the scenario starts at its start pose and integrates the ``/<id>/cmd_vel`` it receives
+(:class:`formation_planner.ros.simlab.SimLab`: exact unicycle arcs, optional slip, command latency and
+process noise). Every ``1 / rate_hz`` s the node publishes, per robot:
+
+* ``/<id>/ground_truth`` (``PoseStamped``, best effort): the true pose, stamped now;
+* ``/<id>/pose`` (``PoseStamped``, best effort), exactly as the tracker would: stamped at capture time,
+  optional measurement noise, published ``pose_latency_s`` after capture. ``publish_pose:=false`` turns
+  it off, so that poses only come from a tracker rendering the ground truth (``overhead-tracker -p
+  source:=synthetic``).
+
+Entry point: :func:`main`.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+from collections import deque
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from formation_msgs_py import names
+from formation_msgs_py.convert import ConversionError, pose_to_msg, twist_from_msg
+from formation_msgs_py.qos import profile
+from formation_msgs_py.runtime import declare_settings
+
+from ..exceptions import ScenarioError
+from ..scenario import load_scenario
+from .settings import SimNodeSettings, resolve_config_path
+from .simlab import SimLab
+
+PROG = "formation-sim-node"
+
+
+class SimNode(Node):
+    """Simulated lab node (see the module docstring)."""
+
+    def __init__(
+        self, namespace: str = "", parameter_overrides: list[Parameter] | None = None, **kwargs: Any
+    ) -> None:
+        super().__init__(
+            names.SIM_NODE, namespace=namespace, parameter_overrides=parameter_overrides, **kwargs
+        )
+        from geometry_msgs.msg import PoseStamped
+
+        self.settings: SimNodeSettings = declare_settings(self, SimNodeSettings, "formation_sim")
+        s = self.settings
+        import geometry_msgs.msg as gm
+
+        cmd_type = gm.TwistStamped if s.cmd_vel_stamped else gm.Twist
+        scen = load_scenario(resolve_config_path(s.scenario_file, "scenario_file"))
+        ids = list(s.robots) if s.robots else list(scen.ids)
+        unknown = [i for i in ids if i not in scen.ids]
+        if unknown:
+            raise ScenarioError(f"robots: unknown robot(s) {unknown}; the scenario has {list(scen.ids)}")
+        starts = scen.starts[[scen.ids.index(i) for i in ids]]
+        self.lab = SimLab(ids, starts, s, self.now_s())
+        self._pose_pubs = {
+            rid: self.create_publisher(
+                PoseStamped, names.relative(names.pose_topic(rid)), profile(names.POSE_QOS)
+            )
+            for rid in ids
+        }
+        self._truth_pubs = {
+            rid: self.create_publisher(
+                PoseStamped, names.relative(names.ground_truth_topic(rid)), profile(names.GROUND_TRUTH_QOS)
+            )
+            for rid in ids
+        }
+        cmd_qos = profile(names.subscription_qos(names.CMD_QOS))
+        for rid in ids:
+            self.create_subscription(
+                cmd_type,
+                names.relative(names.cmd_vel_topic(rid)),
+                functools.partial(self._on_cmd, rid),
+                cmd_qos,
+            )
+        self._pending: deque[tuple[float, int, Any]] = deque()  # (publish at, stamp ns, poses)
+        self._timer = self.create_timer(1.0 / s.rate_hz, self._on_timer)
+        self.get_logger().info(
+            f"simulating {ids} of {scen.name} at {s.rate_hz:g} Hz (pose noise {s.pose_noise_m:g} m, "
+            f"slip {s.slip:g}, cmd latency {s.cmd_latency_s:g} s, pose latency {s.pose_latency_s:g} s, "
+            f"poses {'published' if s.publish_pose else 'off (from a tracker)'})"
+        )
+
+    def now_s(self) -> float:
+        return float(self.get_clock().now().nanoseconds) * 1e-9
+
+    def _on_cmd(self, robot_id: str, msg: Any) -> None:
+        try:
+            v, w = twist_from_msg(msg)
+        except ConversionError as ex:
+            self.get_logger().warning(f"ignoring cmd_vel of {robot_id}: {ex}", throttle_duration_sec=5.0)
+            return
+        now = self.now_s()
+        self.lab.advance(now)
+        self.lab.command(robot_id, v, w, now)
+
+    def _on_timer(self) -> None:
+        now_ns = int(self.get_clock().now().nanoseconds)
+        now = now_ns * 1e-9
+        self.lab.advance(now)
+        s = self.settings
+        if s.publish_ground_truth:
+            truth = self.lab.truth()
+            for r, rid in enumerate(self.lab.ids):
+                x, y, th = truth[r]
+                self._truth_pubs[rid].publish(pose_to_msg(x, y, th, stamp_ns=now_ns))
+        if s.publish_pose:
+            self._pending.append((now + s.pose_latency_s, now_ns, self.lab.measure()))
+            while self._pending and self._pending[0][0] <= now + 1e-6:
+                _, stamp_ns, poses = self._pending.popleft()
+                for r, rid in enumerate(self.lab.ids):
+                    x, y, th = poses[r]
+                    self._pose_pubs[rid].publish(pose_to_msg(x, y, th, stamp_ns=stamp_ns))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``formation-sim-node``; returns the exit status (2 for bad parameters)."""
+    from formation_msgs_py.runtime import run_nodes, split_own_args
+
+    args = [PROG, *(sys.argv[1:] if argv is None else argv)]
+    own, _ = split_own_args(args[1:])
+    if own:
+        if own[0] in ("-h", "--help"):
+            print(__doc__)
+            return 0
+        print(f"{PROG}: error: unexpected arguments {own}; give parameters after --ros-args", file=sys.stderr)
+        return 2
+    return run_nodes(PROG, lambda: [SimNode()], args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

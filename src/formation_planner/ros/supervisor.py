@@ -1,0 +1,398 @@
+"""The planner node's decisions, without ROS (pure): what to plan, when to hold, what to report.
+
+:class:`Supervisor` receives poses and goal messages (from the node's callbacks) and, once per replan
+tick, returns a :class:`Tick`: the state, the reason for it, and the action (plan, hold, nothing). The
+node runs the solve and publishes; the supervisor never calls the planner itself, so callbacks never
+wait for a solve.
+
+States (:class:`formation_msgs_py.status.PlannerState`), in the order they are checked:
+
+``waiting_for_poses``
+    Some robot has never sent a pose: nothing is planned; the reason lists the robots.
+``waiting_for_goal``
+    Every robot has a pose but no goal formation was accepted yet: nothing is planned.
+``holding``
+    A robot's newest pose is older than ``pose_timeout_s`` (by its stamp or by its arrival): it is an
+    obstacle at its last known position and every robot is sent a plan at rest, the others where their
+    current plan puts them ``hold_lead_s`` ahead (where they are when the hold reaches them), the stale
+    one at its last pose. The hold is computed once when it starts and re-sent (re-stamped) every tick
+    until every pose is fresh again; planning then restarts from the measured poses (planner reset).
+``goal_reached``
+    Every robot is within ``goal_tolerance_m`` of its goal: the robots hold there (computed like a
+    hold), until a new goal or a robot drifts beyond ``goal_tolerance_m * goal_hysteresis``.
+``planning``
+    A replan from the newest poses.
+
+Timing: plans use ROS time. A replan's ``t0`` is the newest pose stamp (the capture time, clamped to
+now), so the plan's first state is the measured state at its own time; the latency from capture to the
+plan reaching a driver (tracker processing, solve, transport: typically 50-150 ms) is absorbed by the
+drivers, which sample the plan at their current time and so track where the robot should be now. A
+tick with no pose newer than the last replan's does not replan (the last plan still holds).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import deque
+from collections.abc import Mapping
+from dataclasses import dataclass
+from enum import Enum
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from formation_msgs_py.goal import GoalError
+from formation_msgs_py.markers import MarkerSpec, formation_markers
+from formation_msgs_py.status import PlannerState, PlannerStatus, rolling_figures
+
+from ..plan import Plan, PlanResult
+from ..scenario import Scenario
+from .goals import ResolvedGoal, goal_from_text, resolve_goal, scenario_goal
+from .settings import PlannerNodeSettings
+
+FloatArray = NDArray[np.float64]
+
+#: Solve times kept for the rolling figures of the status.
+SOLVE_WINDOW = 100
+#: A hold point taken from the current plan must lie this close to the measured pose, m (else the
+#: measured pose is used: the plan no longer describes the robot).
+HOLD_PLAN_TRUST_M = 0.15
+
+
+@dataclass(frozen=True)
+class PoseSample:
+    """A measured pose: ``x, y`` (m), ``theta`` (rad), capture ``stamp`` and arrival ``received`` (s);
+    ``stamp_ns`` is the exact capture stamp (ns) when known, so a plan can carry it unrounded."""
+
+    x: float
+    y: float
+    theta: float
+    stamp: float
+    received: float
+    stamp_ns: int = 0
+
+
+class Action(str, Enum):
+    NONE = "none"  # publish nothing new (waiting, or no new pose since the last replan)
+    PLAN = "plan"  # run the planner from ``poses`` at ``t0`` and publish its plan
+    HOLD = "hold"  # publish ``hold`` (every robot at rest)
+
+
+@dataclass(frozen=True, eq=False)
+class Tick:
+    """What the node does on one replan tick."""
+
+    state: PlannerState
+    reason: str
+    action: Action
+    t0: float = 0.0
+    t0_ns: int | None = None  # ``t0`` exactly (the newest pose's stamp), for the plan's header
+    poses: FloatArray | None = None
+    newest_stamp: float = 0.0
+    hold: Plan | None = None
+    goal_update: ResolvedGoal | None = None  # apply to the planner (set_goals) before anything else
+    reset: bool = False  # reset the planner before this replan (after a hold)
+
+
+def _goal_id_of(text: str) -> str | None:
+    try:
+        d = json.loads(text)
+    except (ValueError, TypeError):
+        return None
+    if isinstance(d, dict) and isinstance(d.get("id"), (str, int)) and not isinstance(d.get("id"), bool):
+        return str(d["id"])
+    return None
+
+
+class Supervisor:
+    """Decision logic of the planner node for ``scenario``'s robots (see the module docstring).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        World and robots; its goals are in force from the start only with ``use_scenario_goals``.
+    settings : PlannerNodeSettings
+    planner_kind : str
+        For the status.
+    dt : float
+        Step of hold plans, s (the planner's).
+    horizon : int
+        Steps of hold plans.
+    """
+
+    def __init__(
+        self, scenario: Scenario, settings: PlannerNodeSettings, planner_kind: str, dt: float, horizon: int
+    ) -> None:
+        self.scenario = scenario
+        self.settings = settings
+        self.planner_kind = planner_kind
+        self.dt = float(dt)
+        self.horizon = int(horizon)
+        self.ids = scenario.ids
+        self.poses: dict[str, PoseSample] = {}
+        self.goal: ResolvedGoal | None = None
+        self.goal_info: dict[str, Any] | None = None
+        self.goals_received = 0
+        self.last_rejection: dict[str, Any] | None = None
+        self._pending: ResolvedGoal | None = None
+        self.last_plan: Plan | None = None  # the last plan published (replan or hold)
+        self._last_replan_plan: Plan | None = None
+        self._last_planned_stamp = -math.inf
+        self._hold_state: PlannerState | None = None
+        self._hold_points: FloatArray | None = None
+        self._need_reset = False
+        self.reached = False
+        self.replans = 0
+        self.replan_info: dict[str, Any] | None = None
+        self.solve_ms: deque[float] = deque(maxlen=SOLVE_WINDOW)
+        self.state = PlannerState.WAITING_FOR_POSES
+        self.reason = "starting"
+        self.stale: tuple[str, ...] = ()
+        self.waiting_for: tuple[str, ...] = self.ids
+        if settings.use_scenario_goals:
+            resolved = resolve_goal(scenario, scenario_goal(scenario, "scenario"), None, goal_in_force=False)
+            self._accept(resolved, "scenario file", 0.0)
+
+    # -- inputs -----------------------------------------------------------------------------------------
+
+    def on_pose(self, robot_id: str, sample: PoseSample) -> bool:
+        """Store a pose (ignored for unknown robots, non-finite values or an older stamp). True if kept."""
+        if robot_id not in self.ids:
+            return False
+        if not all(math.isfinite(v) for v in (sample.x, sample.y, sample.theta, sample.stamp)):
+            return False
+        old = self.poses.get(robot_id)
+        if old is not None and sample.stamp < old.stamp:
+            return False
+        self.poses[robot_id] = sample
+        return True
+
+    def positions(self) -> dict[str, tuple[float, float]]:
+        return {k: (p.x, p.y) for k, p in self.poses.items()}
+
+    def on_goal_text(self, text: str, now: float) -> tuple[bool, str]:
+        """A ``/formation/goal`` message: accept it (it takes force at the next tick) or reject it with a
+        reason, keeping the goal in force. Returns ``(accepted, reason or summary)``."""
+        self.goals_received += 1
+        try:
+            resolved = goal_from_text(
+                self.scenario, text, self.positions(), goal_in_force=self.goal is not None
+            )
+        except GoalError as ex:
+            self.last_rejection = {
+                "seq": self.goals_received,
+                "id": _goal_id_of(text),
+                "reason": str(ex),
+                "at": now,
+            }
+            return False, str(ex)
+        self._accept(resolved, "topic", now)
+        return True, f"goal {self.goals_received} accepted: {self.goal_info}"
+
+    def _accept(self, resolved: ResolvedGoal, source: str, now: float) -> None:
+        self.goal = resolved
+        self.scenario = resolved.scenario
+        self._pending = resolved
+        self.reached = False
+        self.goal_info = {
+            "seq": self.goals_received,
+            "id": resolved.request.goal_id,
+            "kind": resolved.request.kind,
+            "source": source,
+            "goals": {r.id: [round(r.goal[0], 6), round(r.goal[1], 6)] for r in resolved.scenario.robots},
+            "leader": resolved.formation.leader,
+            "accepted_at": now,
+        }
+
+    # -- the tick --------------------------------------------------------------------------------------
+
+    def _ages(self, now: float) -> dict[str, float]:
+        return {k: max(now - p.stamp, now - p.received) for k, p in self.poses.items()}
+
+    def _measured(self) -> FloatArray:
+        return np.array([[self.poses[i].x, self.poses[i].y, self.poses[i].theta] for i in self.ids])
+
+    def _hold_from_plan(self, now: float, stale: tuple[str, ...]) -> FloatArray:
+        """Hold points (R, 3): the current plan ``hold_lead_s`` ahead, or the measured pose."""
+        measured = self._measured()
+        pts = measured.copy()
+        p = self._last_replan_plan
+        if p is not None and p.ids == self.ids and now - p.t0 <= 2 * self.settings.pose_timeout_s + p.dt:
+            ahead = p.sample(now + self.settings.hold_lead_s)
+            for r, rid in enumerate(self.ids):
+                if rid in stale:
+                    continue
+                if float(np.hypot(*(ahead[r, :2] - measured[r, :2]))) <= HOLD_PLAN_TRUST_M:
+                    pts[r] = ahead[r]
+        return pts
+
+    def _hold_tick(self, state: PlannerState, reason: str, now: float, stale: tuple[str, ...]) -> Tick:
+        if self._hold_state is not state or self._hold_points is None:
+            self._hold_points = self._hold_from_plan(now, stale)
+            self._hold_state = state
+        self._need_reset = True
+        hold = Plan.at_rest(self.ids, now, self.dt, self.horizon, self._hold_points)
+        return self._set(Tick(state, reason, Action.HOLD, t0=now, hold=hold))
+
+    def _set(self, tick: Tick) -> Tick:
+        self.state = tick.state
+        self.reason = tick.reason
+        return tick
+
+    def goal_errors(self) -> dict[str, float]:
+        if self.goal is None:
+            return {}
+        return {
+            r.id: float(math.hypot(self.poses[r.id].x - r.goal[0], self.poses[r.id].y - r.goal[1]))
+            for r in self.scenario.robots
+            if r.id in self.poses
+        }
+
+    def tick(self, now: float) -> Tick:
+        """The decision for the replan tick at ``now`` (ROS time, s)."""
+        s = self.settings
+        update, self._pending = self._pending, None
+        missing = tuple(i for i in self.ids if i not in self.poses)
+        self.waiting_for = missing
+        ages = self._ages(now)
+        self.stale = tuple(i for i in self.ids if i in ages and ages[i] > s.pose_timeout_s)
+        if missing:
+            topics = ", ".join(f"/{i}/pose" for i in missing)
+            return self._set(
+                Tick(
+                    PlannerState.WAITING_FOR_POSES,
+                    f"no pose yet from {list(missing)} (on {topics}): nothing is planned",
+                    Action.NONE,
+                    goal_update=update,
+                )
+            )
+        if self.goal is None:
+            extra = f"; stale poses from {list(self.stale)}" if self.stale else ""
+            return self._set(
+                Tick(
+                    PlannerState.WAITING_FOR_GOAL,
+                    f"every robot has a pose; waiting for a goal formation on /formation/goal{extra}",
+                    Action.NONE,
+                    goal_update=update,
+                )
+            )
+        if self.stale:
+            parts = [
+                f"{i} ({ages[i]:.2f} s old, last at ({self.poses[i].x:.2f}, {self.poses[i].y:.2f}))"
+                for i in self.stale
+            ]
+            reason = (
+                f"stale pose from {', '.join(parts)} (timeout {s.pose_timeout_s:g} s): treated as an "
+                "obstacle at its last position; every other robot holds"
+            )
+            t = self._hold_tick(PlannerState.HOLDING, reason, now, self.stale)
+            return Tick(t.state, t.reason, t.action, t.t0, hold=t.hold, goal_update=update)
+        errors = self.goal_errors()
+        tol = s.goal_tolerance_m * (s.goal_hysteresis if self.reached and update is None else 1.0)
+        if update is not None:
+            self.reached = False
+        if all(e <= tol for e in errors.values()):
+            self.reached = True
+            t = self._hold_tick(
+                PlannerState.GOAL_REACHED,
+                f"every robot is within {s.goal_tolerance_m:g} m of its goal (largest error "
+                f"{max(errors.values()):.3f} m): holding",
+                now,
+                (),
+            )
+            return Tick(t.state, t.reason, t.action, t.t0, hold=t.hold, goal_update=update)
+        self.reached = False
+        self._hold_state = None
+        self._hold_points = None
+        newest_pose = max(self.poses.values(), key=lambda p: p.stamp)
+        newest = newest_pose.stamp
+        if update is None and not self._need_reset and newest <= self._last_planned_stamp:
+            return self._set(
+                Tick(
+                    PlannerState.PLANNING,
+                    "no pose newer than the last replan's: the last plan stands",
+                    Action.NONE,
+                )
+            )
+        reset, self._need_reset = self._need_reset, False
+        far = max(errors, key=lambda k: errors[k])
+        return self._set(
+            Tick(
+                PlannerState.PLANNING,
+                f"replanning towards the goal (farthest: {far}, {errors[far]:.2f} m)",
+                Action.PLAN,
+                t0=min(newest, now),
+                t0_ns=newest_pose.stamp_ns if newest <= now and newest_pose.stamp_ns > 0 else None,
+                poses=self._measured(),
+                newest_stamp=newest,
+                goal_update=update,
+                reset=reset,
+            )
+        )
+
+    # -- results --------------------------------------------------------------------------------------
+
+    def on_plan_result(self, result: PlanResult, tick: Tick) -> None:
+        """Record a replan's result (the node publishes ``result.plan``)."""
+        self.replans += 1
+        self.last_plan = result.plan
+        self._last_replan_plan = result.plan
+        self._last_planned_stamp = tick.newest_stamp
+        ms = 1e3 * result.solve_time_s
+        self.solve_ms.append(ms)
+        self.replan_info = {
+            "seq": self.replans,
+            "t0": result.plan.t0,
+            "status": result.status.value,
+            "solve_ms": round(ms, 3),
+            "message": result.message[:300],
+        }
+
+    def on_hold_published(self, tick: Tick) -> None:
+        if tick.hold is not None:
+            self.last_plan = tick.hold
+
+    def on_plan_error(self, message: str) -> None:
+        """The planner raised: no plan is published (drivers stop on their plan timeout)."""
+        self.state = PlannerState.ERROR
+        self.reason = f"planner failed: {message}"[:500]
+        self._need_reset = True
+
+    # -- outputs --------------------------------------------------------------------------------------
+
+    def status(self, now: float) -> PlannerStatus:
+        return PlannerStatus(
+            state=self.state,
+            reason=self.reason,
+            stamp=now,
+            planner=self.planner_kind,
+            robots=self.ids,
+            waiting_for=self.waiting_for,
+            stale=self.stale,
+            goal=self.goal_info,
+            goals_received=self.goals_received,
+            last_rejection=self.last_rejection,
+            replan=self.replan_info,
+            solve_ms=rolling_figures(list(self.solve_ms)),
+            goal_errors_m=self.goal_errors(),
+        )
+
+    def markers(self) -> list[MarkerSpec]:
+        scen = self.scenario
+        a = scen.arena
+        goals: Mapping[str, tuple[float, float]] | None = (
+            {r.id: (r.goal[0], r.goal[1]) for r in scen.robots} if self.goal is not None else None
+        )
+        plans = None
+        if self.last_plan is not None:
+            plans = {rid: self.last_plan.states[r].tolist() for r, rid in enumerate(self.last_plan.ids)}
+        return formation_markers(
+            (a.x_min, a.x_max, a.y_min, a.y_max),
+            [o.vertices.tolist() for o in scen.obstacles],
+            self.ids,
+            scen.radii.tolist(),
+            goals,
+            plans,
+        )

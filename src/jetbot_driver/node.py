@@ -1,0 +1,190 @@
+"""The JetBot driver as an rclpy node (this module and :mod:`jetbot_driver.cli` are the only ones of the
+package importing rclpy).
+
+One driver per robot, in the robot's namespace (``-r __ns:=/jetbot1``); topics are relative:
+
+=====================  ==============================  ==============================================
+topic                  type                            direction
+=====================  ==============================  ==============================================
+``pose``               geometry_msgs/PoseStamped       subscribed (tracker or simulator), best effort
+``plan``               nav_msgs/Path                   subscribed (planner), reliable
+``cmd_vel``            geometry_msgs/Twist             published at ``control_rate_hz`` (TwistStamped
+                                                       with ``cmd_vel_stamped:=true``), reliable
+``driver_status``      std_msgs/String (JSON)          published on change and every
+                                                       ``status_period_s``, transient local
+=====================  ==============================  ==============================================
+
+Every control tick: :meth:`jetbot_driver.core.DriverCore.step` (safety gate, then tracking), publish the
+command, hand it to the motor backend. On shutdown (SIGINT, SIGTERM, or the executor stopping) the node
+publishes zero velocity and stops the motors before it is destroyed (:meth:`DriverNode.on_shutdown`).
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+from typing import Any
+
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from formation_msgs_py import names
+from formation_msgs_py.convert import (
+    ConversionError,
+    path_to_arrays,
+    pose_from_msg,
+    stamp_to_seconds,
+    string_msg,
+    twist_to_msg,
+)
+from formation_msgs_py.qos import profile
+from formation_msgs_py.runtime import declare_settings
+
+from .backends import MotorBackend, make_backend
+from .core import DriverCommand, DriverCore
+from .safety import StopReason
+from .settings import DriverSettings
+
+#: Zero commands published on shutdown (reliable QoS; a few, in case one is lost on a busy link).
+_SHUTDOWN_ZEROS = 3
+
+
+class DriverNode(Node):
+    """JetBot driver node.
+
+    Parameters
+    ----------
+    namespace : str
+        Node namespace = robot id ('' to take it from ``-r __ns:=/<id>``).
+    parameter_overrides : list of rclpy Parameter, optional
+        Parameter values (tests); otherwise ``--ros-args -p`` / ``--params-file``.
+    backend : MotorBackend, optional
+        Motor backend (default: the one ``motors.backend`` names).
+    """
+
+    def __init__(
+        self,
+        namespace: str = "",
+        parameter_overrides: list[Parameter] | None = None,
+        backend: MotorBackend | None = None,
+        **kwargs: Any,
+    ) -> None:
+        super().__init__(
+            names.DRIVER_NODE, namespace=namespace, parameter_overrides=parameter_overrides, **kwargs
+        )
+        self.settings: DriverSettings = declare_settings(self, DriverSettings, "jetbot_driver")
+        s = self.settings
+        self.core = DriverCore(s)
+        self.backend: MotorBackend = backend if backend is not None else make_backend(s.motors)
+        self._lock = threading.Lock()
+        self._closed = False
+        import geometry_msgs.msg as gm
+
+        cmd_type = gm.TwistStamped if s.cmd_vel_stamped else gm.Twist
+        from geometry_msgs.msg import PoseStamped
+        from nav_msgs.msg import Path
+        from std_msgs.msg import String
+
+        self._cmd_pub = self.create_publisher(cmd_type, names.CMD_VEL, profile(names.CMD_QOS))
+        self._status_pub = self.create_publisher(
+            String, names.DRIVER_STATUS, profile(names.DRIVER_STATUS_QOS)
+        )
+        self.create_subscription(
+            PoseStamped, names.POSE, self._on_pose, profile(names.subscription_qos(names.POSE_QOS))
+        )
+        self.create_subscription(
+            Path, names.PLAN, self._on_plan, profile(names.subscription_qos(names.PLAN_QOS))
+        )
+        self._timer = self.create_timer(1.0 / s.control_rate_hz, self._on_timer)
+        self._last_reason: StopReason | str | None = "init"
+        self._last_status = -1e18
+        ns = self.get_namespace()
+        if ns in ("", "/"):
+            self.get_logger().warning(
+                "no namespace: topics are /pose, /plan, /cmd_vel; use -r __ns:=/<robot id>"
+            )
+        self.get_logger().info(
+            f"driver {ns}: control {s.control_rate_hz:g} Hz, pose timeout {s.timeouts.pose_timeout_s:g} s, "
+            f"plan timeout {s.timeouts.plan_timeout_s:g} s, "
+            f"limits v [{s.limits.v_min:g}, {s.limits.v_max:g}] m/s |omega| <= {s.limits.omega_max:g} rad/s, "
+            f"backend {self.backend.name}, "
+            f"cmd_vel {'TwistStamped' if s.cmd_vel_stamped else 'Twist'}"
+        )
+
+    def now_s(self) -> float:
+        return float(self.get_clock().now().nanoseconds) * 1e-9
+
+    # -- callbacks ------------------------------------------------------------------------------------
+
+    def _on_pose(self, msg: Any) -> None:
+        try:
+            x, y, th, stamp = pose_from_msg(msg)
+        except ConversionError as ex:
+            self.get_logger().warning(f"ignoring pose: {ex}", throttle_duration_sec=5.0)
+            return
+        now = self.now_s()
+        with self._lock:
+            self.core.on_pose(x, y, th, stamp if stamp > 0 else now, now)
+
+    def _on_plan(self, msg: Any) -> None:
+        try:
+            times, states, inputs = path_to_arrays(msg)
+        except ConversionError as ex:
+            self.get_logger().warning(f"ignoring plan: {ex}", throttle_duration_sec=5.0)
+            return
+        now = self.now_s()
+        stamp = stamp_to_seconds(msg.header.stamp)
+        with self._lock:
+            self.core.on_plan(times, states, inputs, stamp if stamp > 0 else now, now)
+
+    def _on_timer(self) -> None:
+        with self._lock:
+            if self._closed:
+                return
+            now = self.now_s()
+            cmd = self.core.step(now)
+            self._send(cmd, now)
+            if cmd.reason != self._last_reason or now - self._last_status >= self.settings.status_period_s:
+                if cmd.reason != self._last_reason and cmd.reason is not None:
+                    self.get_logger().info(f"stopped: {cmd.reason.value}")
+                elif cmd.reason != self._last_reason:
+                    self.get_logger().info("following the plan")
+                self._last_reason = cmd.reason
+                self._publish_status(now)
+
+    def _send(self, cmd: DriverCommand, now: float) -> None:
+        s = self.settings
+        self._cmd_pub.publish(
+            twist_to_msg(cmd.v, cmd.omega, s.cmd_vel_stamped, round(now * 1e9), s.base_frame)
+        )
+        if cmd.stopped:
+            self.backend.stop()
+        else:
+            self.backend.drive(cmd.v, cmd.omega)
+
+    def _publish_status(self, now: float) -> None:
+        self._last_status = now
+        self._status_pub.publish(string_msg(json.dumps(self.core.status(now))))
+
+    # -- shutdown -------------------------------------------------------------------------------------
+
+    def on_shutdown(self) -> None:
+        """Command zero and stop the motors (called before the node is destroyed, context still valid)."""
+        with self._lock:
+            if self._closed:
+                return
+            self.core.shutting_down = True
+            now = self.now_s()
+            cmd = self.core.step(now)
+            for _ in range(_SHUTDOWN_ZEROS):
+                self._send(cmd, now)
+            self._publish_status(now)
+            self._closed = True
+        self.get_logger().info("shutdown: zero velocity commanded, motors stopped")
+
+    def destroy_node(self) -> None:
+        try:
+            self.backend.stop()
+            self.backend.close()
+        finally:
+            super().destroy_node()

@@ -1,0 +1,78 @@
+"""Topic names, QoS settings and the status schema (pure modules of formation_msgs_py)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import pytest
+
+from formation_msgs_py import names
+from formation_msgs_py.status import PlannerState, PlannerStatus, rolling_figures
+
+
+def test_every_topic_is_in_the_docstring_table():
+    doc = names.__doc__ or ""
+    for kind in names.ROBOT_TOPICS:
+        assert f"``/<id>/{kind}``" in doc
+    for topic in names.FORMATION_TOPICS:
+        assert f"``{topic}``" in doc
+
+
+def test_topic_info_and_subscription_qos():
+    assert names.topic_info("/jetbot1/pose") == (names.POSE_TYPE, names.POSE_QOS)
+    assert names.topic_info("/formation/status")[0] == names.STRING_TYPE
+    assert names.topic_info("/jetbot1/unknown") is None
+    sub = names.subscription_qos(names.STATUS_QOS)
+    assert sub.reliable and not sub.transient_local and sub.depth == names.STATUS_QOS.depth
+    assert names.robot_topics(["a", "b"]) == [
+        "/a/pose",
+        "/a/plan",
+        "/a/cmd_vel",
+        "/b/pose",
+        "/b/plan",
+        "/b/cmd_vel",
+    ]
+
+
+def test_message_layer_imports_without_ros():
+    code = (
+        "import sys; sys.modules['rclpy'] = None\n"
+        "import formation_msgs_py.names, formation_msgs_py.goal, formation_msgs_py.status\n"
+        "import formation_msgs_py.markers, formation_msgs_py.convert\n"
+        "import jetbot_driver.controller, jetbot_driver.core, jetbot_driver.kinematics\n"
+        "import jetbot_driver.safety\n"
+        "import jetbot_driver.backends, jetbot_driver.cli\n"
+        "import formation_planner.ros.supervisor, formation_planner.ros.simlab, formation_planner.ros.goals\n"
+        "import formation_planner.ros.report\n"
+        "assert 'rclpy' not in [m for m in sys.modules if sys.modules[m] is not None]\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+
+
+def test_status_round_trip():
+    st = PlannerStatus(
+        state=PlannerState.HOLDING,
+        reason="stale pose from jetbot2",
+        stamp=1797000000.5,
+        planner="milp",
+        robots=("jetbot1", "jetbot2"),
+        stale=("jetbot2",),
+        goal={"seq": 1, "id": "g", "goals": {"jetbot1": [0.0, 0.0]}},
+        last_rejection={"seq": 2, "id": None, "reason": "bad", "at": 1.0},
+        replan={"seq": 3, "t0": 1.0, "status": "optimal", "solve_ms": 12.5, "message": ""},
+        solve_ms=rolling_figures([10.0, 20.0, 30.0]),
+        goal_errors_m={"jetbot1": 0.25},
+    )
+    back = PlannerStatus.from_json(st.to_json())
+    assert back.to_dict() == st.to_dict()
+    assert back.state is PlannerState.HOLDING and back.stale == ("jetbot2",)
+    with pytest.raises(ValueError, match="schema"):
+        PlannerStatus.from_dict({"schema": "other", "state": "planning"})
+
+
+def test_rolling_figures():
+    assert rolling_figures([]) == {"count": 0, "last": None, "median": None, "p95": None, "max": None}
+    f = rolling_figures([5.0, 1.0, 3.0, 2.0])
+    assert (f["count"], f["last"], f["median"], f["max"]) == (4, 2.0, 2.5, 5.0)

@@ -1,0 +1,96 @@
+"""DriverCore: the driver's loop without ROS (safety gate + tracking + latency compensation)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from formation_planner.dynamics import integrate_exact
+from jetbot_driver.core import DriverCore, predict_pose
+from jetbot_driver.safety import StopReason
+from jetbot_driver.settings import DriverSettings
+
+
+def line_plan(t0, v=0.2, n=60, dt=0.1):
+    times = t0 + dt * np.arange(n + 1)
+    states = np.stack([v * (times - t0), np.zeros(n + 1), np.zeros(n + 1)], axis=1)
+    return times, states, np.tile([v, 0.0], (n, 1))
+
+
+def run(core, t0, t1, x, dt=0.05, pose_until=math.inf, latency=0.0, plan=None):
+    """Simulate the robot under the core's commands from ``t0`` to ``t1``. Poses (captured ``latency`` s
+    before they arrive) stop arriving after ``pose_until``; ``plan`` is re-sent every 0.5 s."""
+    cmds, history = [], [(t0 - 1.0, x[0].copy())]
+    t = t0
+    last_plan = -math.inf
+    while t < t1:
+        if plan is not None and t - last_plan >= 0.5:
+            core.on_plan(*plan, stamp=t, received=t)
+            last_plan = t
+        if t <= pose_until:
+            captured = [p for tc, p in history if tc <= t - latency + 1e-9][-1]
+            core.on_pose(*captured, stamp=t - latency, received=t)
+        c = core.step(t)
+        cmds.append((t, c))
+        x = integrate_exact(x, np.array([c.v]), np.array([c.omega]), dt)
+        t += dt
+        history.append((t, x[0].copy()))
+    return cmds, x
+
+
+def test_follows_a_plan_and_stops_within_the_pose_timeout():
+    core = DriverCore(DriverSettings())
+    cmds, x = run(core, 0.0, 4.0, np.zeros((1, 3)), pose_until=2.0, plan=line_plan(0.0))
+    moving = [t for t, c in cmds if c.v > 0.05]
+    assert moving and min(moving) < 0.2  # moves at once
+    stop_t = min(t for t, c in cmds if t > 2.0 and c.stopped)
+    assert stop_t - 2.0 <= DriverSettings().timeouts.pose_timeout_s + 0.05 + 1e-9
+    assert all(
+        c.reason is StopReason.POSE_STALE and c.v == 0 and c.omega == 0 for t, c in cmds if t >= stop_t
+    )
+    assert 0.35 < x[0, 0] < 0.6  # followed the 0.2 m/s plan for ~2.5 s
+
+
+def test_stops_without_a_plan_when_the_plan_ends_and_when_it_is_stale():
+    s = DriverSettings()
+    core = DriverCore(s)
+    core.on_pose(0.0, 0.0, 0.0, stamp=10.0, received=10.0)
+    assert core.step(10.0).reason is StopReason.NO_PLAN
+    times, states, inputs = line_plan(9.0, n=5)  # ends at 9.5 s
+    core.on_plan(times, states, inputs, stamp=9.9, received=9.9)
+    assert core.step(10.0).reason is StopReason.PLAN_FINISHED
+    core.on_plan(*line_plan(8.0), stamp=8.0, received=8.0)  # made 2 s ago (> 1.5 s)
+    assert core.step(10.0).reason is StopReason.PLAN_STALE
+    core.on_plan(*line_plan(9.8), stamp=9.8, received=9.8)
+    assert core.step(10.0).reason is None
+    core.shutting_down = True
+    c = core.step(10.0)
+    assert (c.v, c.omega, c.reason) == (0.0, 0.0, StopReason.SHUTDOWN)
+
+
+def test_older_poses_than_the_newest_are_ignored():
+    core = DriverCore(DriverSettings())
+    core.on_pose(1.0, 0.0, 0.0, stamp=5.0, received=5.0)
+    core.on_pose(9.0, 9.0, 0.0, stamp=4.9, received=5.01)
+    assert core.pose is not None and core.pose[0] == 1.0
+
+
+def test_predict_pose_integrates_the_commands_since_capture():
+    cmds = [(0.0, 0.2, 0.0), (1.0, 0.0, 1.0)]  # 0.2 m/s until 1 s, then turn in place
+    p = predict_pose(np.zeros(3), cmds, 0.5, 2.0)
+    assert p == pytest.approx([0.1, 0.0, 1.0])
+
+
+def test_latency_compensation_removes_the_offset_of_old_poses():
+    def final_x(comp, latency):
+        core = DriverCore(DriverSettings(latency_compensation=comp))
+        _, x = run(core, 0.0, 4.0, np.zeros((1, 3)), latency=latency, plan=line_plan(0.0, v=0.25))
+        return x[0, 0]
+
+    on_time = final_x(False, 0.0)
+    # without compensation a pose 0.15 s old looks v * 0.15 behind, so the robot runs that far ahead of
+    # its plan (the along-track gain cancels the apparent lag); with compensation it is on the plan
+    assert final_x(False, 0.15) - on_time == pytest.approx(0.25 * 0.15, abs=0.005)
+    assert abs(final_x(True, 0.15) - on_time) < 0.002

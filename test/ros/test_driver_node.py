@@ -1,0 +1,171 @@
+"""The JetBot driver over real ROS 2: the ``jetbot-driver`` script with defaults, and the node in-process."""
+
+from __future__ import annotations
+
+import json
+import math
+import signal
+import time
+from typing import Any
+
+import pytest
+
+from formation_msgs_py import names
+from formation_msgs_py.convert import path_from_arrays, plan_times_ns, pose_to_msg
+from jetbot_driver.backends import NullBackend
+
+from .conftest import Probe, Procs, script, wait_until
+
+pytestmark = pytest.mark.ros
+
+geometry_msgs = pytest.importorskip("geometry_msgs.msg")
+from geometry_msgs.msg import PoseStamped, Twist, TwistStamped  # noqa: E402
+from nav_msgs.msg import Path  # noqa: E402
+from std_msgs.msg import String  # noqa: E402
+
+
+def line_path(t0: float, x0: float = 0.0, v: float = 0.2, n: int = 60, dt: float = 0.1) -> Path:
+    """A plan along x at ``v`` from ``x0`` at ``t0`` (its header stamp: when it was made)."""
+    import numpy as np
+
+    times = plan_times_ns(t0, dt, n + 1)
+    states = np.stack([x0 + v * dt * np.arange(n + 1), np.zeros(n + 1), np.zeros(n + 1)], axis=1)
+    return path_from_arrays(times, states)
+
+
+class FakeRobot:
+    """Publishes the robot's pose (integrating the commands it sees) and, like a planner, a new plan from
+    where the robot is every 0.5 s. Remembers the stamps of the last pose and plan it sent."""
+
+    def __init__(self, probe: Probe, ns: str, cmd_type: type = Twist) -> None:
+        self.probe = probe
+        self.pose_pub = probe.publisher(PoseStamped, f"/{ns}/pose", names.POSE_QOS)
+        self.plan_pub = probe.publisher(Path, f"/{ns}/plan", names.PLAN_QOS)
+        self.cmds = probe.collect(cmd_type, f"/{ns}/cmd_vel", names.CMD_QOS)
+        self.status = probe.collect(String, f"/{ns}/driver_status", names.DRIVER_STATUS_QOS)
+        self.x = 0.0
+        self.last_pose_stamp = 0.0
+        self.last_plan_stamp = 0.0
+
+    def run(self, seconds: float, poses: bool = True, plans: bool = True) -> None:
+        end = time.monotonic() + seconds
+        last_plan = -math.inf
+        last = time.monotonic()
+        while time.monotonic() < end:
+            now = time.monotonic()
+            self.x += self.last_v() * (now - last)
+            last = now
+            if plans and now - last_plan > 0.5:
+                self.last_plan_stamp = self.probe.now()
+                self.plan_pub.publish(line_path(self.last_plan_stamp, self.x))
+                last_plan = now
+            if poses:
+                self.last_pose_stamp = self.probe.now()
+                self.pose_pub.publish(pose_to_msg(self.x, 0.0, 0.0, t=self.last_pose_stamp))
+            time.sleep(1 / 30)
+
+    @staticmethod
+    def _vw(m: Any) -> tuple[float, float]:
+        tw = m.twist if hasattr(m, "twist") else m
+        return float(tw.linear.x), float(tw.angular.z)
+
+    def last_v(self) -> float:
+        with self.probe.lock:
+            return self._vw(self.cmds[-1][1])[0] if self.cmds else 0.0
+
+    def moved_since(self, t_mono: float) -> bool:
+        """A command with v > 0.05 m/s arrived after ``t_mono`` (monotonic)."""
+        with self.probe.lock:
+            return any(t >= t_mono and self._vw(m)[0] > 0.05 for t, m in self.cmds)
+
+    def statuses(self) -> list[dict]:
+        with self.probe.lock:
+            return [json.loads(m.data) for _, m in self.status]
+
+    def first_stop(self, reason: str, after: float) -> dict:
+        """The first driver_status stamped after ``after`` (ROS time) that reports ``reason``."""
+        return wait_until(
+            lambda: next((s for s in self.statuses() if s["stamp"] > after and s["reason"] == reason), None),
+            3.0,
+            f"a {reason} status",
+        )
+
+
+class RecordingBackend(NullBackend):
+    """A motor backend that keeps every throttle pair it was given."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.history: list[tuple[float, float]] = []
+
+    def drive(self, v: float, omega: float) -> None:
+        super().drive(v, omega)
+        self.history.append(self.throttles)
+
+
+def test_driver_script_with_defaults_follows_stops_on_pose_loss_and_on_sigterm(procs: Procs, probe: Probe):
+    procs.start("driver", [script("jetbot-driver"), "--ros-args", "-r", "__ns:=/tbot"])
+    robot = FakeRobot(probe, "tbot")
+    wait_until(lambda: robot.status, 20.0, "the driver's first status")
+    assert robot.statuses()[-1]["reason"] == "no_pose"
+    t = time.monotonic()
+    robot.run(2.0)
+    assert robot.moved_since(t + 1.0), "the driver does not follow a 0.2 m/s plan"
+    assert any(s["state"] == "following" for s in robot.statuses())
+    assert robot.x > 0.15
+    # cut the poses (plans keep coming): the driver stops once its newest pose is 0.5 s old
+    robot.run(1.5, poses=False)
+    stop = robot.first_stop("pose_stale", robot.last_pose_stamp)
+    latency = stop["stamp"] - robot.last_pose_stamp
+    assert 0.5 - 1e-3 <= latency <= 1.0, f"stopped {latency:.2f} s after the last pose"
+    assert stop["cmd"] == [0.0, 0.0] and robot.last_v() == 0.0
+    # poses again: it resumes; then SIGTERM while moving: a last zero command, exit 0
+    t = time.monotonic()
+    robot.run(1.0)
+    assert robot.moved_since(t)
+    procs.send_signal("driver", signal.SIGTERM)
+    assert procs.procs["driver"].wait(timeout=10.0) == 0
+    wait_until(lambda: robot.statuses()[-1]["reason"] == "shutdown", 3.0, "the shutdown status")
+    assert robot.last_v() == 0.0
+    assert "zero velocity commanded" in procs.log("driver")
+
+
+def test_driver_node_twist_stamped_and_plan_timeout(probe: Probe):
+    from rclpy.parameter import Parameter
+
+    from jetbot_driver.node import DriverNode
+
+    backend = RecordingBackend()
+    node = DriverNode(
+        namespace="sbot",
+        context=probe.ctx,
+        backend=backend,
+        parameter_overrides=[
+            Parameter("cmd_vel_stamped", value=True),
+            # twice the fake planner's 0.5 s period: a plan delivered late on a loaded machine is
+            # not a stale plan
+            Parameter("timeouts.plan_timeout_s", value=1.0),
+            Parameter("control_rate_hz", value=25),  # an integer for a float parameter is fine
+        ],
+    )
+    probe.add(node)
+    assert node.settings.control_rate_hz == 25.0 and node.settings.timeouts.plan_timeout_s == 1.0
+    robot = FakeRobot(probe, "sbot", TwistStamped)
+    t = time.monotonic()
+    robot.run(1.5)
+    assert robot.moved_since(t)
+    assert any(left > 0 and right > 0 for left, right in backend.history)  # the motors were driven
+    with probe.lock:
+        m = robot.cmds[-1][1]
+    assert m.header.frame_id == "base_link" and m.header.stamp.sec > 0
+    robot.run(1.8, plans=False)  # poses keep coming, the plan ages
+    stop = robot.first_stop("plan_stale", robot.last_plan_stamp)
+    assert 1.0 - 1e-3 <= stop["stamp"] - robot.last_plan_stamp <= 1.0 + 0.5
+    with probe.lock:
+        late = [
+            x for _, x in robot.cmds if x.header.stamp.sec + 1e-9 * x.header.stamp.nanosec > stop["stamp"]
+        ]
+    assert late and all(x.twist.linear.x == 0.0 and x.twist.angular.z == 0.0 for x in late)
+    assert backend.stopped
+    node.on_shutdown()
+    assert backend.stopped

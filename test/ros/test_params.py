@@ -1,0 +1,74 @@
+"""The ROS parameter files under config/ros/ document exactly the nodes' parameters and defaults, and the
+scripts read them (``--params-file``), with an error naming a bad parameter."""
+
+from __future__ import annotations
+
+import subprocess
+import time
+
+import pytest
+import yaml
+
+from formation_msgs_py.runtime import settings_parameters
+from formation_planner.ros.settings import PlannerNodeSettings, SimNodeSettings
+from jetbot_driver.settings import DriverSettings
+
+from .conftest import REPO, Procs, ros_env, script, wait_until
+
+
+def flatten(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+@pytest.mark.parametrize(
+    ("name", "cls"), [("driver", DriverSettings), ("planner", PlannerNodeSettings), ("sim", SimNodeSettings)]
+)
+def test_parameter_file_lists_every_parameter_with_its_default(name, cls):
+    data = yaml.safe_load((REPO / "config" / "ros" / f"{name}.yaml").read_text())
+    values = flatten(data["/**"]["ros__parameters"])
+    defaults = {k: v for k, (v, _) in settings_parameters(cls).items()}
+    assert set(values) == set(defaults)
+    for k, v in defaults.items():
+        assert values[k] == v, f"{name}.yaml: {k} is {values[k]!r}, the default is {v!r}"
+
+
+@pytest.mark.ros
+def test_driver_reads_a_params_file_and_overrides(procs: Procs):
+    procs.start(
+        "driver",
+        [script("jetbot-driver"), "--ros-args", "-r", "__ns:=/pbot", "--params-file",
+         str(REPO / "config" / "ros" / "driver.yaml"), "-p", "limits.v_max:=0.12"],
+    )  # fmt: skip
+    wait_until(lambda: "driver /pbot" in procs.log("driver"), 20.0, "the driver's start-up line")
+    assert "limits v [0, 0.12] m/s" in procs.log("driver") and "control 20 Hz" in procs.log("driver")
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize(
+    ("cmd", "message"),
+    [
+        (
+            ["jetbot-driver", "--ros-args", "-p", "timeouts.pose_timeout_s:=-1"],
+            "parameter timeouts.pose_timeout_s",
+        ),
+        (
+            ["jetbot-driver", "--ros-args", "-p", "motors.backend:=servo"],
+            "parameter motors.backend must be one of",
+        ),
+        (["formation-planner", "--ros-args", "-p", "scenario_file:=nowhere.yaml"], "scenario_file: no file"),
+        (["formation-sim-node", "--ros-args", "-p", "robots:=[jetbot9]"], "unknown robot(s) ['jetbot9']"),
+        (["jetbot-driver", "--verbose"], "unexpected arguments ['--verbose']"),
+    ],
+)
+def test_bad_parameters_exit_2_naming_the_parameter(cmd, message):
+    t = time.monotonic()
+    r = subprocess.run([script(cmd[0]), *cmd[1:]], env=ros_env(), capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2 and message in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+    assert time.monotonic() - t < 30
