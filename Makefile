@@ -23,7 +23,7 @@ install: $(VENV)/.installed
 install-test: $(VENV)/.installed-test
 
 demo: install
-	$(BIN)/formation-demo --scenario config/scenarios/seed_4.yaml --out $(OUT)
+	$(BIN)/formation-demo --scenario $(SCENARIO) --out $(OUT)
 
 lint: install-test
 	$(BIN)/ruff check src test

@@ -82,3 +82,59 @@ def test_demo_brings_seed_4_to_its_goal_formation_without_collision(tmp_path: Pa
         float(np.linalg.norm(xy[a] - xy[b], axis=1).min()) for i, a in enumerate(ids) for b in ids[i + 1 :]
     )
     assert dmin >= scen.d_min - 0.005, f"robots came within {dmin:.3f} m"
+
+
+def test_demo_with_the_synthetic_camera_sees_the_robots_only_through_the_tracker(tmp_path: Path):
+    """--camera synthetic: the simulator publishes only ground truth; the planner gets the poses the
+    tracker measures on rendered frames, and still brings the robots to their goals safely."""
+    import yaml
+
+    scen_file = tmp_path / "short.yaml"
+    scen_file.write_text(
+        yaml.safe_dump(
+            {
+                "name": "short",
+                "arena": {"x": [-3.5, 3.5], "y": [-1.5, 1.5]},
+                "robots": [
+                    {"id": "jetbot1", "radius": 0.08, "start": [1.2, 0.41, 3.1416], "goal": [-0.6, 0.41]},
+                    {"id": "jetbot2", "radius": 0.08, "start": [1.2, -0.14, 3.1416], "goal": [-0.6, -0.14]},
+                ],
+                "obstacles": [{"vertices": [[0.1, -0.5], [0.5, -0.5], [0.5, 0.2], [0.1, 0.2]]}],
+                "d_min": 0.2,
+            }
+        )
+    )
+    out = tmp_path / "cam"
+    r = subprocess.run(
+        [
+            script("formation-demo"),
+            "--scenario",
+            str(scen_file),
+            "--out",
+            str(out),
+            "--camera",
+            "synthetic",
+            "--no-gif",
+        ],
+        env=ros_env(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+    left = subprocess.run(["pgrep", "-f", str(out)], capture_output=True, text=True).stdout.strip()
+    assert not left, f"processes left running: {left}"
+    assert "tracker" in json.loads((out / "report.json").read_text())["ros"]["processes"]
+    # the recorded poses are the tracker's estimates: close to the truth, but not equal to it
+    with AnyReader([out / "run.mcap"]) as rd:
+        stamps: dict[str, dict[int, tuple[float, float]]] = {"pose": {}, "ground_truth": {}}
+        cons = [c for c in rd.connections if c.topic == "/jetbot1/pose" or c.topic == "/jetbot1/ground_truth"]
+        for con, _, raw in rd.messages(connections=cons):
+            m = rd.deserialize(raw, con.msgtype)
+            key = "pose" if con.topic.endswith("/pose") else "ground_truth"
+            ns = m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec
+            stamps[key][ns] = (m.pose.position.x, m.pose.position.y)
+    common = sorted(set(stamps["pose"]) & set(stamps["ground_truth"]))
+    assert len(common) > 50
+    err = np.array([np.hypot(*np.subtract(stamps["pose"][k], stamps["ground_truth"][k])) for k in common])
+    assert 0.0 < np.median(err) < 0.01

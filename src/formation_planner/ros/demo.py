@@ -4,11 +4,14 @@ Usage::
 
     formation-demo --scenario config/scenarios/seed_4.yaml --out out/demo
     formation-demo --scenario config/scenarios/seed_4.yaml --out /tmp/d --pose-noise 0.003 --no-gif
+    formation-demo --scenario config/scenarios/seed_4.yaml --out /tmp/c --camera synthetic
 
 What it does:
 
 1. starts ``formation-sim-node``, ``formation-planner`` and one ``jetbot-driver`` per robot (namespace
-   = robot id) as separate processes, each in its own process group, logs in ``DIR/logs/``;
+   = robot id) as separate processes, each in its own process group, logs in ``DIR/logs/``; with
+   ``--camera synthetic`` also ``overhead-tracker`` on its synthetic camera, and the simulator then
+   publishes only ``/<id>/ground_truth``: poses reach the planner through rendered frames only;
 2. records the stack's topics in-process (:class:`formation_planner.ros.record.Recorder`) to
    ``DIR/run.mcap`` (a rosbag2 MCAP recording);
 3. waits until the planner has every robot's pose and every driver reports, then sends the scenario's
@@ -127,6 +130,35 @@ def _script(name: str, module: str) -> list[str]:
     return [str(exe)] if exe.exists() else [sys.executable, "-m", module]
 
 
+#: Marker ids 1..39 are the robots' (40..47 are the floor markers of config/tracker/arena.yaml).
+MAX_SYNTHETIC_MARKERS = 39
+
+
+def synthetic_tracker_command(ids: list[str], out: Path) -> list[str]:
+    """``overhead-tracker`` with the synthetic camera for robots ``ids``.
+
+    Writes ``out/tracker_robots.yaml`` giving robot ``ids[k]`` marker ``k + 1`` (80 mm, 100 mm high, as
+    config/tracker/robots.yaml does for jetbot1..4), so that any scenario's robots can be rendered.
+    """
+    import yaml
+
+    from overhead_tracker.live_config import default_config_dir
+
+    robots = {
+        rid: {"marker_id": k + 1, "marker_size": 0.08, "marker_height": 0.10} for k, rid in enumerate(ids)
+    }
+    robots_file = out / "tracker_robots.yaml"
+    robots_file.write_text(yaml.safe_dump({"robots": robots}, sort_keys=False))
+    params = default_config_dir() / "tracker_synthetic.params.yaml"
+    return [
+        *_script("overhead-tracker", "overhead_tracker.cli.tracker"),
+        "--ros-args",
+        "--params-file", str(params),
+        "-p", f"robots:=[{', '.join(ids)}]",
+        "-p", f"robots_file:={robots_file.resolve()}",
+    ]  # fmt: skip
+
+
 def demo_domain_id(pid: int, shell_domain: str | None) -> int:
     """A DDS domain for a run: ``pid % 90 + 5``, never the shell's ``ROS_DOMAIN_ID`` (a lab's)."""
     d = pid % 90 + 5
@@ -167,6 +199,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--slip", type=float, default=0.0, help="simulated wheel slip (fraction of speed lost)")
     p.add_argument("--cmd-latency", type=float, default=0.0, help="simulated command latency, s")
     p.add_argument("--pose-latency", type=float, default=0.0, help="simulated pose latency, s")
+    p.add_argument(
+        "--camera",
+        choices=["none", "synthetic"],
+        default="none",
+        help="synthetic: the robots' poses reach the planner only through frames rendered from the "
+        "simulator's ground truth and the overhead tracker (overhead-tracker, source synthetic)",
+    )
     p.add_argument(
         "--domain-id", type=int, help="ROS_DOMAIN_ID of the run (default: from the pid, never the shell's)"
     )
@@ -228,6 +267,17 @@ def main(argv: list[str] | None = None) -> int:
         "-p", f"planner:={args.planner}",
         "-p", f"goal_tolerance_m:={GOAL_TOLERANCE_M}",
     ]  # fmt: skip
+    tracker_cmd: list[str] | None = None
+    if args.camera == "synthetic":
+        if len(ids) > MAX_SYNTHETIC_MARKERS:
+            print(
+                f"{PROG}: error: --camera synthetic supports up to {MAX_SYNTHETIC_MARKERS} robots "
+                f"(marker ids 1..{MAX_SYNTHETIC_MARKERS}), the scenario has {len(ids)}",
+                file=sys.stderr,
+            )
+            return 2
+        sim_cmd += ["-p", "publish_pose:=false"]
+        tracker_cmd = synthetic_tracker_command(ids, out)
     launcher = Launcher(log_dir, env)
     stop = {"signal": 0}
 
@@ -242,6 +292,8 @@ def main(argv: list[str] | None = None) -> int:
     )
     # Start the processes before this one creates DDS threads (fork with threads is unsafe).
     launcher.start("sim", sim_cmd)
+    if tracker_cmd is not None:
+        launcher.start("tracker", tracker_cmd)
     launcher.start("planner", planner_cmd)
     for rid in ids:
         launcher.start(
