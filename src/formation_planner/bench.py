@@ -144,7 +144,9 @@ def run_case(
         "total_s": round(res.t_end, 2),
         "reached": bool(res.reached),
         "collisions": int(res.figures.collisions),
-        "min_obstacle_clearance_m": round(res.figures.min_obstacle_clearance_m, 4),
+        "min_obstacle_clearance_m": round(res.figures.min_obstacle_clearance_m, 4)
+        if math.isfinite(res.figures.min_obstacle_clearance_m)
+        else None,
         "min_robot_distance_m": round(res.figures.min_robot_distance_m, 4)
         if math.isfinite(res.figures.min_robot_distance_m)
         else None,

@@ -198,9 +198,6 @@ class CcilqSettings:
         Allowed probability of violating a robot-robot separation at a step (seed eq. 8).
     safety_margin : float
         Clearance added to the body radius and to ``d_min`` (per robot of a pair) while planning, m.
-    hard_margin : float
-        The part of ``safety_margin`` that is a hard constraint (whenever the current pose allows it),
-        m; the rest is soft, penalised per metre given up.
     margin_ramp : float
         Time over which the safety margin grows from 0 to its full value along the plan, s.
     soft_weight : float
@@ -214,9 +211,9 @@ class CcilqSettings:
     nominal_switch : float
         A robot whose replayed previous plan ends this much farther (geodesically) from its goal
         than a turn-and-go rollout along its shortest path takes the rollout as nominal, m.
-    aux_stride : int
-        The reference (C3) and leader (C4) terms are summed over every ``aux_stride``-th step with
-        their weights multiplied by it: a coarser quadrature of the same sums, fewer LP rows.
+    arrival_switch : float
+        ... and so does a robot whose replayed plan ends farther than this from its goal while the
+        rollout gets at least twice as close, m.
     ref_speed_fraction : float
         Speed of the reference trajectory (seed C3) as a fraction of ``v_max``.
     heading_trust : float
@@ -235,12 +232,9 @@ class CcilqSettings:
         Range of the damping.
     line_search : tuple of float
         Step lengths tried on each inner step, largest first, evaluated in one batched rollout.
-    priority_ratio : float
-        Yielding weight between consecutive priority ranks (0 < r <= 1): in the trajectory-update QP a
-        robot of rank k moves at ``r**k`` times the cost of the first; a separation is owned by the
-        robot of lower priority, which yields (deadlock-free ordering, see the planner's notes).
     priority_hysteresis : float
-        Robots swap priority ranks only when their remaining path lengths differ by more than this, m.
+        Robots swap priority ranks (who yields to whom, see the planner's notes) only when their
+        progress along the direction of travel differs by more than this, m.
     interior_offset : float
         The game's Lagrangian terms aim this far inside the chance constraints that the QP enforces,
         m, so that once the multipliers are right the game's step needs no correction.
@@ -249,10 +243,21 @@ class CcilqSettings:
         the rollout keep the true limits), for the same reason.
     slack_weight : float
         Linear penalty of the QP's per-constraint-group slack (keeps the QP feasible; any slack used
-        is reported as a residual), per m; also the weight of the violations in the line-search merit.
+        is reported as a residual), per m.
+    violation_weight : float
+        Weight of the hard-constraint violations (sum over constraint groups of the largest violation)
+        in the line-search merit, per m: large, so that a step that restores feasibility is taken.
     slack_quadratic : float
         Quadratic penalty of the same slacks, per m^2 (with a moderate linear weight it keeps OSQP's
         relative tolerances meaningful while making any slack tiny).
+    qp_feedback_weights : tuple of 2 floats
+        Heading and input weights, relative to a unit position weight, of the stiff LQR feedback whose
+        deviations are the QPs' input variables (a change of variables that keeps OSQP fast; any
+        stabilising feedback gives the same QP solution), rad^-2 and (m/s)^-2 per m^-2.
+    qp_feedback_min_speed : float
+        That feedback is computed at no less than this speed (lateral control needs motion), m/s.
+    reserve_fraction : float
+        Fraction of each replan's budget kept back from the solver for verification and packaging.
     osqp_eps_abs, osqp_eps_rel : float
         Absolute and relative tolerances of OSQP (the QP gives a search direction; the chance
         constraints are judged on the nonlinear rollout).
@@ -270,14 +275,14 @@ class CcilqSettings:
     warm_iterations: int = field(default=6, metadata={"ge": 1, "le": 10000})
     max_outer: int = field(default=6, metadata={"ge": 1, "le": 100})
     residual_tolerance: float = _f(1e-3, gt=0.0)
-    step_tolerance: float = _f(2e-3, gt=0.0)
-    cost_tolerance: float = _f(1e-5, ge=0.0)
-    al_penalty: float = _f(100.0, gt=0.0)
+    step_tolerance: float = _f(5e-3, gt=0.0)
+    cost_tolerance: float = _f(1e-4, ge=0.0)
+    al_penalty: float = _f(10.0, gt=0.0)
     al_growth: float = _f(10.0, ge=1.0)
     al_decrease: float = _f(0.25, gt=0.0, le=1.0)
     al_penalty_max: float = _f(1e6, gt=0.0)
-    noise_position: float = _f(0.002, ge=0.0, le=0.1)
-    noise_heading: float = _f(0.01, ge=0.0, le=1.0)
+    noise_position: float = _f(0.001, ge=0.0, le=0.1)
+    noise_heading: float = _f(0.002, ge=0.0, le=1.0)
     epsilon: float = _f(0.05, gt=0.0, lt=0.5)
     delta: float = _f(0.05, gt=0.0, lt=0.5)
     safety_margin: float = _f(0.015, ge=0.0, le=0.5)
@@ -286,7 +291,7 @@ class CcilqSettings:
     recovery_tolerance: float = _f(0.002, ge=0.0, le=0.05)
     guide_margin: float = _f(0.015, ge=0.0, le=0.5)
     nominal_switch: float = _f(0.3, ge=0.0)
-    aux_stride: int = field(default=2, metadata={"ge": 1, "le": 10})
+    arrival_switch: float = _f(0.01, ge=0.0)
     ref_speed_fraction: float = _f(0.9, gt=0.0, le=1.0)
     heading_trust: float = _f(0.3, gt=0.0, le=3.2)
     position_trust: float = _f(0.3, gt=0.0)
@@ -296,12 +301,15 @@ class CcilqSettings:
     damping_min: float = _f(1e-4, ge=0.0)
     damping_max: float = _f(100.0, gt=0.0)
     line_search: tuple[float, ...] = field(default=(1.0, 0.5, 0.25, 0.1), metadata={"gt": 0.0, "le": 1.0})
-    priority_ratio: float = _f(0.1, gt=0.0, le=1.0)
     priority_hysteresis: float = _f(0.3, ge=0.0)
     interior_offset: float = _f(0.001, ge=0.0, le=0.05)
     input_backoff: float = _f(0.005, ge=0.0, le=0.1)
     slack_weight: float = _f(100.0, gt=0.0)
     slack_quadratic: float = _f(1e6, gt=0.0)
+    violation_weight: float = _f(1e4, gt=0.0)
+    qp_feedback_weights: tuple[float, float] = field(default=(0.01, 0.01), metadata={"gt": 0.0})
+    qp_feedback_min_speed: float = _f(0.05, gt=0.0)
+    reserve_fraction: float = _f(0.1, ge=0.0, lt=1.0)
     osqp_eps_abs: float = _f(1e-4, gt=0.0)
     osqp_eps_rel: float = _f(1e-3, gt=0.0)
     osqp_max_iter: int = field(default=400, metadata={"ge": 10, "le": 100000})
@@ -310,7 +318,8 @@ class CcilqSettings:
     def validate(self, where: str) -> None:
         if self.time_limit > self.cold_time_limit:
             raise ScenarioError(
-                f"{where}.time_limit ({self.time_limit} s) must not exceed cold_time_limit ({self.cold_time_limit} s)"
+                f"{where}.time_limit ({self.time_limit} s) must not exceed "
+                f"cold_time_limit ({self.cold_time_limit} s)"
             )
         if not self.line_search:
             raise ScenarioError(f"{where}.line_search must list at least one step length, got []")

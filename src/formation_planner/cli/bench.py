@@ -44,7 +44,10 @@ def _grid_cases(args: argparse.Namespace) -> list[tuple[int, int]]:
 
 
 def _line(c: dict[str, Any]) -> str:
-    seed = SEED_FIG14_S.get((c["robots"], c["obstacles"]))
+    if c.get("planner") == "ccilq":  # the seed's CCILQ convergence time (§2.4), where it gives one
+        seed = c.get("seed_converge_s")
+    else:  # the seed's MILP solve time (Fig. 14)
+        seed = SEED_FIG14_S.get((c["robots"], c["obstacles"]))
     seed_s = f"{seed:.1f} s" if seed is not None else "-"
     extra = ""
     if "converge_s" in c:
