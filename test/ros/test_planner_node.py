@@ -134,3 +134,49 @@ def test_planner_node_waits_plans_with_pose_stamps_and_holds_for_a_stale_robot(p
         if feed is not None:
             feed.close()
         node.on_shutdown()
+
+
+def test_planner_node_runs_ccilq_when_asked(probe: Probe):
+    """``-p planner:=ccilq``: the same node, topics and plans, from the CCILQ games planner."""
+    from rclpy.parameter import Parameter
+
+    from formation_planner.ros.planner_node import PlannerNode
+    from formation_planner.scenario import load_scenario
+
+    scen = load_scenario(SEED4)
+    status = probe.collect(String, names.STATUS_TOPIC, names.STATUS_QOS)
+    plans = {rid: probe.collect(Path, names.plan_topic(rid), names.PLAN_QOS) for rid in scen.ids}
+    goal_pub = probe.publisher(String, names.GOAL_TOPIC, names.GOAL_QOS)
+    node = PlannerNode(
+        context=probe.ctx,
+        parameter_overrides=[
+            Parameter("scenario_file", value=str(SEED4)),
+            Parameter("planner", value="ccilq"),
+        ],
+    )
+    probe.add(node)
+    feed = PoseFeed(probe, {r.id: tuple(r.start) for r in scen.robots})
+    try:
+        wait_until(
+            lambda: status and statuses(status)[-1].state is PlannerState.WAITING_FOR_GOAL,
+            15.0,
+            "waiting_for_goal",
+        )
+        wait_until(lambda: goal_pub.get_subscription_count() > 0, 5.0, "the planner's goal subscription")
+        goal_pub.publish(String(data=json.dumps({"slots": {r.id: list(r.goal) for r in scen.robots}})))
+        wait_until(lambda: all(len(p) >= 3 for p in plans.values()), 20.0, "plans for every robot")
+        raw = json.loads(status[-1][1].data)
+        assert raw["planner"] == "ccilq"
+        st = statuses(status)[-1]
+        assert st.replan is not None and st.replan["status"] in (
+            "optimal",
+            "feasible_within_limit",
+            "fallback",
+        )
+        dt, horizon = scen.planner.ccilq.dt, scen.planner.ccilq.horizon
+        times, states, _ = path_to_arrays(plans["jetbot1"][-1][1])
+        assert np.diff(times) == pytest.approx(dt, abs=1e-6) and len(times) == horizon + 1
+        assert states[-1, 0] < states[0, 0]  # heading for the goals at x = -2.5
+    finally:
+        feed.close()
+        node.on_shutdown()
