@@ -911,6 +911,7 @@ class _FixedBinarySearch:
             np.zeros((0, 0)),
         )
         self.unprune_needed: set[tuple[tuple[str, int, int], int]] = set()
+        self.deadline = math.inf  # wall-clock (perf_counter) limit of every LP solve
 
     def set_assignment(self, assign: NDArray[np.int64]) -> None:
         z = np.zeros(self.nz)
@@ -919,6 +920,11 @@ class _FixedBinarySearch:
         self.assign = assign.copy()
 
     def solve(self) -> bool:
+        """Re-solve the LP within what remains of the deadline; False when not solved to optimality."""
+        left = self.deadline - time.perf_counter()
+        if left <= 1e-4:
+            return False
+        self.h.setOptionValue("time_limit", left)
         self.h.run()
         self.lp_solves += 1
         if self.h.getModelStatus() != highspy.HighsModelStatus.kOptimal:
@@ -1212,6 +1218,7 @@ def solve_milp(
             break
         t_lp = time.perf_counter()
         search = _FixedBinarySearch(h, L, D.n_groups, np.asarray(lp.row_lower_, dtype=float))
+        search.deadline = deadline
         search.lin = (
             problem.nominal_states[:, :, 2].copy(),
             problem.nominal_inputs[:, :, 0].copy(),
