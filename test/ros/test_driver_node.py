@@ -160,7 +160,9 @@ def test_driver_node_twist_stamped_and_plan_timeout(probe: Probe):
     assert m.header.frame_id == "base_link" and m.header.stamp.sec > 0
     robot.run(1.8, plans=False)  # poses keep coming, the plan ages
     stop = robot.first_stop("plan_stale", robot.last_plan_stamp)
-    assert 1.0 - 1e-3 <= stop["stamp"] - robot.last_plan_stamp <= 1.0 + 0.5
+    # never before the timeout; the upper bound is loose because this driver shares the test's
+    # executor threads with the probe (the driver script's own latency is asserted in a process)
+    assert 1.0 - 1e-3 <= stop["stamp"] - robot.last_plan_stamp <= 1.0 + 1.0
     with probe.lock:
         late = [
             x for _, x in robot.cmds if x.header.stamp.sec + 1e-9 * x.header.stamp.nanosec > stop["stamp"]
