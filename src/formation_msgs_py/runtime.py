@@ -18,6 +18,7 @@ Entry points
 from __future__ import annotations
 
 import dataclasses
+import os
 import signal
 import sys
 import threading
@@ -29,6 +30,10 @@ from types import FrameType, UnionType
 from typing import Any, TypeVar
 
 T = TypeVar("T")
+
+#: Seconds the rclpy/DDS teardown may take after the nodes' shutdown hooks before the process exits
+#: anyway (with its status): a hang there must not end in a SIGKILL.
+TEARDOWN_TIMEOUT_S = 3.0
 
 
 def _field_type(tp: Any) -> Any:
@@ -197,6 +202,13 @@ def run_nodes(
                     hook()
                 except Exception:
                     traceback.print_exc()
+        # The shutdown hooks (zero command, motors stopped) have run. Tearing down rclpy and DDS
+        # normally takes a fraction of a second, but can hang on a loaded machine; a hang must not
+        # turn a clean stop into a SIGKILL, so a watchdog ends the process with its status.
+        final = {"status": status}
+        watchdog = threading.Timer(TEARDOWN_TIMEOUT_S, lambda: os._exit(final["status"]))
+        watchdog.daemon = True
+        watchdog.start()
         if executor is not None:
             executor.shutdown(timeout_sec=2.0)
         if spinner is not None:
@@ -213,6 +225,7 @@ def run_nodes(
             except Exception:
                 traceback.print_exc()
         rclpy.try_shutdown()
+        watchdog.cancel()
         for s, h in old.items():
             signal.signal(s, h)
     return status

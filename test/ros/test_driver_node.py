@@ -130,7 +130,12 @@ def test_driver_script_with_defaults_follows_stops_on_pose_loss_and_on_sigterm(p
     assert "zero velocity commanded" in procs.log("driver")
 
 
-def test_driver_node_twist_stamped_and_plan_timeout(probe: Probe):
+def test_driver_node_in_process_drives_its_backend_and_stops_it_on_shutdown(probe: Probe):
+    """The node object itself: TwistStamped commands, the motor backend driven, stopped on shutdown.
+
+    (Timing is judged with the driver in its own process below: here it shares the test's executor
+    threads and interpreter with the probe, which says nothing about the driver's latency.)
+    """
     from rclpy.parameter import Parameter
 
     from jetbot_driver.node import DriverNode
@@ -142,8 +147,6 @@ def test_driver_node_twist_stamped_and_plan_timeout(probe: Probe):
         backend=backend,
         parameter_overrides=[
             Parameter("cmd_vel_stamped", value=True),
-            # twice the fake planner's 0.5 s period: a plan delivered late on a loaded machine is
-            # not a stale plan
             Parameter("timeouts.plan_timeout_s", value=1.0),
             Parameter("control_rate_hz", value=25),  # an integer for a float parameter is fine
         ],
@@ -158,16 +161,39 @@ def test_driver_node_twist_stamped_and_plan_timeout(probe: Probe):
     with probe.lock:
         m = robot.cmds[-1][1]
     assert m.header.frame_id == "base_link" and m.header.stamp.sec > 0
-    robot.run(1.8, plans=False)  # poses keep coming, the plan ages
-    stop = robot.first_stop("plan_stale", robot.last_plan_stamp)
-    # never before the timeout; the upper bound is loose because this driver shares the test's
-    # executor threads with the probe (the driver script's own latency is asserted in a process)
-    assert 1.0 - 1e-3 <= stop["stamp"] - robot.last_plan_stamp <= 1.0 + 1.0
-    with probe.lock:
-        late = [
-            x for _, x in robot.cmds if x.header.stamp.sec + 1e-9 * x.header.stamp.nanosec > stop["stamp"]
-        ]
-    assert late and all(x.twist.linear.x == 0.0 and x.twist.angular.z == 0.0 for x in late)
-    assert backend.stopped
     node.on_shutdown()
     assert backend.stopped
+    with probe.lock:
+        n = len(robot.cmds)
+    robot.run(0.3)
+    assert robot.last_v() == 0.0  # after shutdown only zeros were sent (and then nothing)
+    assert len(robot.cmds) >= n
+
+
+def test_driver_script_stops_when_its_plan_ages(procs: Procs, probe: Probe):
+    """Plans stop coming (poses continue): the driver keeps following until its plan is
+    ``plan_timeout_s`` old, then commands zero, judged by the stamps of its own TwistStamped commands."""
+    procs.start(
+        "driver",
+        [script("jetbot-driver"), "--ros-args", "-r", "__ns:=/sbot2", "-p", "cmd_vel_stamped:=true",
+         "-p", "timeouts.plan_timeout_s:=1.0", "-p", "control_rate_hz:=25.0"],
+    )  # fmt: skip
+    robot = FakeRobot(probe, "sbot2", TwistStamped)
+    wait_until(lambda: robot.status, 20.0, "the driver's first status")
+    t = time.monotonic()
+    robot.run(1.5)
+    assert robot.moved_since(t)
+    robot.run(1.8, plans=False)  # poses keep coming, the plan ages
+    last = robot.last_plan_stamp
+
+    def stamp(x: Any) -> float:
+        return x.header.stamp.sec + 1e-9 * x.header.stamp.nanosec
+
+    with probe.lock:
+        after = [(stamp(x), x.twist.linear.x != 0.0 or x.twist.angular.z != 0.0) for _, x in robot.cmds]
+    after = [(t, moving) for t, moving in after if t > last]
+    assert any(moving for t, moving in after if t < last + 0.9), "it stopped following before the timeout"
+    assert not any(moving for t, moving in after if t > last + 1.0 + 2 / 25), "still moving after the timeout"
+    assert any(t > last + 1.0 for t, _ in after) and not after[-1][1]
+    stop = robot.first_stop("plan_stale", last)  # and it says why
+    assert stop["stamp"] - last >= 1.0 - 1e-3 and stop["cmd"] == [0.0, 0.0]
