@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from formation_planner.exceptions import ProblemDefinitionError, ScenarioError
 from formation_planner.plan import PlanStatus
 from formation_planner.planner import MilpPlanner, make_planner
-from formation_planner.safety import check_plan
+from formation_planner.safety import check_plan, trajectory_figures
 from formation_planner.scenario import Scenario, scenario_from_dict
 from formation_planner.settings import PlannerKind
 
@@ -180,10 +180,10 @@ def test_every_plan_on_random_scenarios_is_safe_on_raw_geometry(
         noisy = poses.copy()
         noisy[:, :2] += rng.normal(0, 0.002, (len(poses), 2))
         # keep the noise physical: no robot pushed into an obstacle body or a neighbour
-        from formation_planner.safety import trajectory_figures
-
+        # (gated with the same tolerance as the check above: noise that puts a body 0.6 mm into
+        # an obstacle is a start the planner may only keep, not fix, within one step)
         f = trajectory_figures(
-            np.array([0.0]), noisy[:, None, :2], sc.radii, sc.obstacles, sc.arena, sc.d_min
+            np.array([0.0]), noisy[:, None, :2], sc.radii, sc.obstacles, sc.arena, sc.d_min, tol=1e-6
         )
         if f.collisions == 0 and f.arena_exits == 0:
             poses = noisy
