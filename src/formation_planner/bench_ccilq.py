@@ -9,9 +9,9 @@ Entry points
 :func:`run_ccilq_case`
     One closed-loop run with :class:`~formation_planner.ccilq_planner.CcilqPlanner`, summarised in the
     case format of the MILP benchmark plus the cold convergence figures.
-:func:`main`
-    ``python -m formation_planner.bench_ccilq --json FILE`` (what ``formation-bench --planner ccilq``
-    runs through :func:`ccilq_cases` and :func:`run_ccilq_case`).
+
+``formation-bench --planner ccilq`` (:mod:`formation_planner.cli.bench`) runs these, and each scenario
+also with the MILP planner, side by side.
 
 Case format::
 
@@ -29,17 +29,14 @@ solve. ``median_ms``/``p95_ms``/``max_ms`` are over every replan of the run (the
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
-import sys
 import time
 from pathlib import Path
 from typing import Any
 
 from .bench import run_case
 from .ccilq_planner import CcilqPlanner
-from .exceptions import FormationError, ScenarioError
+from .exceptions import ScenarioError
 from .scenario import Scenario, load_scenario
 from .settings import PlannerKind
 
@@ -125,51 +122,3 @@ def run_ccilq_case(name: str, scenario: Scenario) -> dict[str, Any]:
         }
     )
     return case
-
-
-def _line(c: dict[str, Any]) -> str:
-    seed = c.get("seed_converge_s")
-    return (
-        f"| {c['name']} | {c['robots']} | {c['obstacles']} | {c['converge_s']:.3f} | {c['iterations']} | "
-        f"{'-' if seed is None else f'{seed:.0f}'} | {c['median_ms']:.1f} | {c['p95_ms']:.1f} | "
-        f"{c['max_ms']:.1f} | {c['total_s']:.1f} | {'yes' if c['reached'] else 'NO'} | {c['collisions']} |"
-    )
-
-
-def table(cases: list[dict[str, Any]]) -> str:
-    """A Markdown table of the cases."""
-    head = (
-        "| case | robots | obstacles | cold converge s | iterations | seed s | median ms | "
-        "p95 ms | max ms | time to goals s | reached | collisions |"
-    )
-    return "\n".join([head, "|---" * 12 + "|", *(_line(c) for c in cases)])
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m formation_planner.bench_ccilq --json FILE [--only NAME ...] [--quiet]``."""
-    p = argparse.ArgumentParser(prog="bench_ccilq", description="CCILQ formation benchmark, closed loop")
-    p.add_argument("--json", required=True, help="output JSON file ({'cases': [...]})")
-    p.add_argument("--only", nargs="*", default=None, help="only these case names")
-    p.add_argument("--quiet", action="store_true", help="no per-case lines")
-    args = p.parse_args(argv)
-    cases: list[dict[str, Any]] = []
-    try:
-        for name, scen in ccilq_cases():
-            if args.only and name not in args.only:
-                continue
-            c = run_ccilq_case(name, scen)
-            cases.append(c)
-            if not args.quiet:
-                print(_line(c), flush=True)
-    except FormationError as ex:
-        print(f"bench_ccilq: {ex}", file=sys.stderr)
-        return 2
-    out = Path(args.json)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"cases": cases}, indent=1))
-    print(table(cases))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

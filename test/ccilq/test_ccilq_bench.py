@@ -7,7 +7,8 @@ import math
 
 from test_ccilq_planner import small_scenario
 
-from formation_planner.bench_ccilq import ccilq_cases, main, run_ccilq_case
+from formation_planner.bench_ccilq import ccilq_cases, run_ccilq_case
+from formation_planner.cli.bench import main
 
 
 def test_cases_cover_the_formations_and_the_seed_scenarios() -> None:
@@ -53,9 +54,18 @@ def test_case_format() -> None:
     json.dumps(c)  # JSON-ready
 
 
-def test_main_writes_the_cases_json(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_cli_runs_each_case_with_both_planners_side_by_side(tmp_path) -> None:  # type: ignore[no-untyped-def]
     out = tmp_path / "bench.json"
-    assert main(["--json", str(out), "--only", "ccilq_line", "--quiet"]) == 0
+    assert main(["--planner", "ccilq", "--only", "ccilq_line", "--json", str(out), "--quiet"]) == 0
     cases = json.loads(out.read_text())["cases"]
-    assert [c["name"] for c in cases] == ["ccilq_line"]
-    assert cases[0]["reached"] and cases[0]["collisions"] == 0
+    assert [(c["planner"], c["name"]) for c in cases] == [("ccilq", "ccilq_line"), ("milp", "ccilq_line")]
+    for c in cases:
+        assert c["reached"] and c["collisions"] == 0
+    assert "converge_s" in cases[0] and "converge_s" not in cases[1]
+    table = out.with_suffix(".md").read_text().splitlines()
+    rows = [line for line in table if line.startswith("|")]
+    assert len(rows) == 4  # header, separator, two cases
+    assert len({line.count("|") for line in rows}) == 1  # every row has the header's columns
+    args = ["--planner", "ccilq", "--only", "ccilq_line", "--no-milp", "--json", str(out), "--quiet"]
+    assert main(args) == 0
+    assert [c["planner"] for c in json.loads(out.read_text())["cases"]] == ["ccilq"]

@@ -3,7 +3,8 @@
 Without ``--robots``/``--obstacles`` the MILP benchmark runs the seed's Fig. 14 grid (robots 1–4 x
 obstacles 1–3) plus the scale row (8 robots, 6 obstacles); ``--ablation`` adds the 4 x 3 case under each
 speed-up of the MILP planner in turn. The CCILQ benchmark runs the seed's four formations and
-obstacle scenarios (see :mod:`formation_planner.bench_ccilq`). Writes the JSON cases, a heat map PNG
+obstacle scenarios (see :mod:`formation_planner.bench_ccilq`), each also with the MILP planner
+(``planner: "milp"`` cases) unless ``--no-milp``. Writes the JSON cases, a heat map PNG
 and a Markdown table beside the seed's published figures (same stem as the JSON file).
 """
 
@@ -28,6 +29,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", required=True, help="output JSON file")
     p.add_argument("--no-scale", action="store_true", help="skip the 8 robots x 6 obstacles row")
     p.add_argument("--ablation", action="store_true", help="also run the 4 x 3 case for each MILP speed-up")
+    p.add_argument("--only", nargs="*", default=None, help="CCILQ benchmark: only these case names")
+    p.add_argument(
+        "--no-milp", action="store_true", help="CCILQ benchmark: skip the same runs with the MILP planner"
+    )
     p.add_argument("--quiet", action="store_true", help="no per-case lines")
     return p
 
@@ -43,7 +48,7 @@ def _grid_cases(args: argparse.Namespace) -> list[tuple[int, int]]:
     return cases
 
 
-def _line(c: dict[str, Any]) -> str:
+def _line(c: dict[str, Any], ccilq_columns: bool = False) -> str:
     if c.get("planner") == "ccilq":  # the seed's CCILQ convergence time (§2.4), where it gives one
         seed = c.get("seed_converge_s")
     else:  # the seed's MILP solve time (Fig. 14)
@@ -52,8 +57,11 @@ def _line(c: dict[str, Any]) -> str:
     extra = ""
     if "converge_s" in c:
         extra = f" | {c['converge_s']:.3f} s | {c.get('iterations', '-')}"
+    elif ccilq_columns:  # a MILP row in the CCILQ table: no cold-convergence figures
+        extra = " | - | -"
     return (
-        f"| {c.get('name', '')} | {c.get('variant', 'default')} | {c['robots']} | {c['obstacles']} | "
+        f"| {c.get('planner', '')} | {c.get('name', '')} | {c.get('variant', 'default')} | "
+        f"{c['robots']} | {c['obstacles']} | "
         f"{c['replans']} | "
         f"{c['median_ms']:.1f} | {c['p95_ms']:.1f} | {c['max_ms']:.1f} | {c['total_s']:.1f} | "
         f"{'yes' if c['reached'] else 'NO'} | {c['collisions']} | {seed_s}{extra} |"
@@ -62,23 +70,32 @@ def _line(c: dict[str, Any]) -> str:
 
 def write_table(cases: list[dict[str, Any]], path: Path, planner: str) -> str:
     head = (
-        "| case | variant | robots | obstacles | replans | median ms | p95 ms | max ms | time to goals s | "
-        "reached | collisions | seed (one solve) |"
+        "| planner | case | variant | robots | obstacles | replans | median ms | p95 ms | max ms | "
+        "time to goals s | reached | collisions | seed (one solve) |"
     )
-    sep = "|---" * 12 + "|"
+    sep = "|---" * 13 + "|"
     if planner == "ccilq":
         head += " cold converge | iterations |"
         sep += "---|---|"
+        about = [
+            "Replan times are wall-clock per receding-horizon replan, closed loop to the goals (the first",
+            "replan is the cold solve). The seed's figure is its average CCILQ convergence time for one",
+            "solve (§2.4; published for the four formations only). Rows `milp` are the same scenarios run",
+            "closed loop with the MILP planner.",
+        ]
+    else:
+        about = [
+            "Replan times are wall-clock per receding-horizon replan, closed loop to the goals. The seed's",
+            "figure is one full-horizon Gurobi solve (Fig. 14; the text publishes only the value shown).",
+        ]
     lines = [
         f"# formation-bench --planner {planner}",
         "",
-        "Replan times are wall-clock per receding-horizon replan, closed loop to the goals; the seed's",
-        "figure is one full-horizon solve (Gurobi, seed Fig. 14 / §2.4); the text publishes only the",
-        "values shown.",
+        *about,
         "",
         head,
         sep,
-        *(_line(c) for c in cases),
+        *(_line(c, planner == "ccilq") for c in cases),
     ]
     text = "\n".join(lines) + "\n"
     path.write_text(text)
@@ -130,10 +147,18 @@ def main(argv: list[str] | None = None) -> int:
             for name, scen in ccilq_cases():
                 if args.robots is not None and len(scen.robots) != args.robots:
                     continue
+                if args.only and name not in args.only:
+                    continue
                 c = run_ccilq_case(name, scen)
                 cases.append(c)
                 if not args.quiet:
-                    print(_line(c), flush=True)
+                    print(_line(c, True), flush=True)
+                if not args.no_milp:  # the same run timed with the MILP planner, side by side
+                    m = run_case(scen, PlannerKind.MILP)
+                    m["name"] = name
+                    cases.append(m)
+                    if not args.quiet:
+                        print(_line(m, True), flush=True)
         else:
             for r, o in _grid_cases(args):
                 c = run_case(grid_scenario(r, o), PlannerKind.MILP)
