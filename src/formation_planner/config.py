@@ -1,13 +1,21 @@
 """Typed settings loaded from YAML mappings, with errors that name the key and the value.
 
+One implementation serves every package of the stack: :class:`Validator` raises the error class it
+is built with (``ScenarioError`` here, ``overhead_tracker``'s ``ConfigError`` there), and this module's
+functions are those of ``Validator(ScenarioError)``.
+
 Entry points
 ------------
 :func:`from_mapping`
     Build a frozen settings dataclass from a mapping, rejecting unknown keys, wrong types, NaN and
     out-of-range values. Ranges come from each field's metadata (``ge``, ``gt``, ``le``, ``lt``,
-    ``choices``).
+    ``choices``); a dataclass with a ``validate(where)`` method is checked by it after construction.
 :func:`load_yaml`
     Read a YAML file into a mapping, with a clear error when it is missing or malformed.
+:func:`as_float`, :func:`as_int`, :func:`as_str`, :func:`as_vector`, :func:`as_mapping`, :func:`check_keys`
+    Convert or check one value, naming the key (``where``) and the value in every error.
+:func:`check_ranges`, :func:`to_mapping`
+    Re-check a built dataclass against its field bounds; a dataclass back to plain values.
 """
 
 from __future__ import annotations
@@ -27,164 +35,203 @@ from .exceptions import ScenarioError
 
 T = TypeVar("T")
 
-
-def load_yaml(path: str | Path) -> dict[str, Any]:
-    """Read a YAML mapping from ``path``.
-
-    Raises
-    ------
-    ScenarioError
-        If the file cannot be read, is not valid YAML, or its top level is not a mapping.
-    """
-    p = Path(path)
-    try:
-        text = p.read_text()
-    except OSError as ex:
-        raise ScenarioError(f"cannot read {p}: {ex.strerror or ex}") from None
-    try:
-        data = yaml.safe_load(text)
-    except yaml.YAMLError as ex:
-        raise ScenarioError(f"{p} is not valid YAML: {ex}") from None
-    if data is None:
-        data = {}
-    if not isinstance(data, dict):
-        raise ScenarioError(f"{p}: the top level must be a mapping, got {type(data).__name__}")
-    return data
-
-
-def check_keys(mapping: Mapping[str, Any], allowed: set[str] | frozenset[str], where: str) -> None:
-    """Reject keys of ``mapping`` not in ``allowed``, naming them and the allowed set."""
-    unknown = sorted(str(k) for k in mapping if k not in allowed)
-    if unknown:
-        raise ScenarioError(f"{where}: unknown key(s) {unknown}; allowed keys are {sorted(allowed)}")
-
-
-def as_float(value: Any, where: str, **rng: float) -> float:
-    """Convert ``value`` to a finite float, checking optional ``ge``/``gt``/``le``/``lt`` bounds."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{where} must be a number, got {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ScenarioError(f"{where} must be finite, got {value!r}")
-    _check_range(v, where, rng)
-    return v
-
-
-def as_int(value: Any, where: str, **rng: float) -> int:
-    """Convert ``value`` to an int (no bools, no fractional floats), with optional bounds."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or float(value) != int(value):
-        raise ScenarioError(f"{where} must be an integer, got {value!r}")
-    v = int(value)
-    _check_range(v, where, rng)
-    return v
-
-
-def _check_range(v: float, where: str, rng: Mapping[str, float]) -> None:
-    if "ge" in rng and not v >= rng["ge"]:
-        raise ScenarioError(f"{where} must be >= {rng['ge']}, got {v}")
-    if "gt" in rng and not v > rng["gt"]:
-        raise ScenarioError(f"{where} must be > {rng['gt']}, got {v}")
-    if "le" in rng and not v <= rng["le"]:
-        raise ScenarioError(f"{where} must be <= {rng['le']}, got {v}")
-    if "lt" in rng and not v < rng["lt"]:
-        raise ScenarioError(f"{where} must be < {rng['lt']}, got {v}")
-
-
-def as_vector(value: Any, where: str, length: int | tuple[int, ...]) -> tuple[float, ...]:
-    """A list of finite numbers of the given length (or one of several lengths)."""
-    lengths = (length,) if isinstance(length, int) else length
-    if not isinstance(value, (list, tuple)) or len(value) not in lengths:
-        want = " or ".join(str(n) for n in lengths)
-        raise ScenarioError(f"{where} must be a list of {want} numbers, got {value!r}")
-    return tuple(as_float(x, f"{where}[{i}]") for i, x in enumerate(value))
-
-
 _RANGE_KEYS = ("ge", "gt", "le", "lt")
 
 
-def _convert(value: Any, tp: Any, where: str, meta: Mapping[str, Any]) -> Any:
-    rng = {k: meta[k] for k in _RANGE_KEYS if k in meta}
-    origin = typing.get_origin(tp)
-    if origin in (typing.Union, types.UnionType):
-        args = [a for a in typing.get_args(tp) if a is not type(None)]
-        if value is None:
-            return None
-        return _convert(value, args[0], where, meta)
-    if tp is float:
-        return as_float(value, where, **rng)
-    if tp is int:
-        return as_int(value, where, **rng)
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise ScenarioError(f"{where} must be true or false, got {value!r}")
-        return value
-    if tp is str:
-        if not isinstance(value, str) or not value:
-            raise ScenarioError(f"{where} must be a non-empty string, got {value!r}")
-        if "choices" in meta and value not in meta["choices"]:
-            raise ScenarioError(f"{where} must be one of {sorted(meta['choices'])}, got {value!r}")
-        return value
-    if isinstance(tp, type) and issubclass(tp, Enum):
-        try:
-            return tp(value)
-        except ValueError:
-            raise ScenarioError(f"{where} must be one of {[m.value for m in tp]}, got {value!r}") from None
-    if origin is tuple:
-        targs = typing.get_args(tp)
-        if not isinstance(value, (list, tuple)):
-            raise ScenarioError(f"{where} must be a list, got {value!r}")
-        if len(targs) == 2 and targs[1] is Ellipsis:
-            return tuple(_convert(x, targs[0], f"{where}[{i}]", meta) for i, x in enumerate(value))
-        if len(value) != len(targs):
-            raise ScenarioError(f"{where} must be a list of {len(targs)} values, got {value!r}")
-        return tuple(
-            _convert(x, a, f"{where}[{i}]", meta) for i, (x, a) in enumerate(zip(value, targs, strict=True))
-        )
-    if dataclasses.is_dataclass(tp) and isinstance(tp, type):
-        if not isinstance(value, Mapping):
-            raise ScenarioError(f"{where} must be a mapping, got {value!r}")
-        return from_mapping(tp, value, where)
-    raise TypeError(f"unsupported settings type {tp!r} at {where}")  # a programming error
-
-
-def from_mapping(cls: type[T], mapping: Mapping[str, Any] | None, where: str) -> T:
-    """Build the frozen dataclass ``cls`` from ``mapping``; missing keys take the field defaults.
+class Validator:
+    """The YAML loading and value checks, raising ``error`` (a ``ValueError`` subclass) on bad input.
 
     Parameters
     ----------
-    cls : type
-        A dataclass whose fields are float, int, bool, str, Enum, tuples of those, nested dataclasses
-        or ``X | None``. Field metadata may give ``ge``, ``gt``, ``le``, ``lt`` and ``choices``.
-    mapping : mapping or None
-        Values read from YAML (None means all defaults).
-    where : str
-        Dotted path of the mapping in its file, used in error messages.
-
-    Raises
-    ------
-    ScenarioError
-        Naming the key and the value for unknown keys, wrong types, NaN or out-of-range values.
+    error : type of Exception
+        What every check raises; its message names the key (``where``) and the value.
     """
-    if mapping is None:
-        mapping = {}
-    if not isinstance(mapping, Mapping):
-        raise ScenarioError(f"{where} must be a mapping, got {mapping!r}")
-    assert dataclasses.is_dataclass(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls)}
-    check_keys(mapping, set(fields), where)
-    hints = typing.get_type_hints(cls)
-    kwargs: dict[str, Any] = {}
-    for name, value in mapping.items():
-        f = fields[name]
-        kwargs[name] = _convert(value, hints[name], f"{where}.{name}", f.metadata)
-    try:
-        obj = cls(**kwargs)
-    except TypeError as ex:
-        raise ScenarioError(f"{where}: {ex}") from None
-    validate = getattr(obj, "validate", None)
-    if callable(validate):
-        validate(where)
-    return obj
+
+    def __init__(self, error: type[Exception]) -> None:
+        self.error = error
+
+    def load_yaml(self, path: str | Path) -> dict[str, Any]:
+        """Read the YAML mapping stored in ``path`` (an empty file is an empty mapping).
+
+        Raises
+        ------
+        error
+            If the file cannot be read, is not valid YAML, or its top level is not a mapping.
+        """
+        p = Path(path)
+        try:
+            text = p.read_text()
+        except OSError as ex:
+            raise self.error(f"cannot read {p}: {ex.strerror or ex}") from None
+        try:
+            data = yaml.safe_load(text)
+        except yaml.YAMLError as ex:
+            first = str(ex).splitlines()[0] if str(ex) else type(ex).__name__
+            raise self.error(f"{p} is not valid YAML: {first}") from None
+        if data is None:
+            data = {}
+        if not isinstance(data, dict):
+            raise self.error(f"{p}: the top level must be a mapping, got {type(data).__name__}")
+        return data
+
+    def check_keys(
+        self,
+        mapping: Mapping[Any, Any],
+        allowed: set[str] | frozenset[str],
+        where: str,
+        required: tuple[str, ...] = (),
+    ) -> None:
+        """Reject keys of ``mapping`` outside ``allowed`` and missing ``required`` keys, naming them."""
+        unknown = sorted(str(k) for k in mapping if k not in allowed)
+        if unknown:
+            raise self.error(f"{where}: unknown key(s) {unknown}; allowed keys are {sorted(allowed)}")
+        missing = [k for k in required if k not in mapping]
+        if missing:
+            raise self.error(f"{where}: missing required key(s) {missing}")
+
+    def as_mapping(self, value: Any, where: str) -> Mapping[Any, Any]:
+        """``value`` if it is a mapping."""
+        if not isinstance(value, Mapping):
+            raise self.error(f"{where} must be a mapping, got {value!r}")
+        return value
+
+    def check_range(self, v: float, where: str, rng: Mapping[str, float]) -> None:
+        """``v`` within the ``ge``/``gt``/``le``/``lt`` bounds of ``rng`` (those present)."""
+        if "ge" in rng and not v >= rng["ge"]:
+            raise self.error(f"{where} must be >= {rng['ge']}, got {v!r}")
+        if "gt" in rng and not v > rng["gt"]:
+            raise self.error(f"{where} must be > {rng['gt']}, got {v!r}")
+        if "le" in rng and not v <= rng["le"]:
+            raise self.error(f"{where} must be <= {rng['le']}, got {v!r}")
+        if "lt" in rng and not v < rng["lt"]:
+            raise self.error(f"{where} must be < {rng['lt']}, got {v!r}")
+
+    def as_float(self, value: Any, where: str, **rng: float) -> float:
+        """``value`` as a finite float within the optional ``ge``/``gt``/``le``/``lt`` bounds."""
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise self.error(f"{where} must be a number, got {value!r}")
+        v = float(value)
+        if not math.isfinite(v):
+            raise self.error(f"{where} must be finite, got {value!r}")
+        self.check_range(v, where, rng)
+        return v
+
+    def as_int(self, value: Any, where: str, **rng: float) -> int:
+        """``value`` as an int (no bools, no fractional or non-finite floats) within optional bounds."""
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, (int, float))
+            or not math.isfinite(float(value))
+            or float(value) != int(value)
+        ):
+            raise self.error(f"{where} must be an integer, got {value!r}")
+        v = int(value)
+        self.check_range(v, where, rng)
+        return v
+
+    def as_str(self, value: Any, where: str) -> str:
+        """``value`` as a non-empty string."""
+        if not isinstance(value, str) or not value:
+            raise self.error(f"{where} must be a non-empty string, got {value!r}")
+        return value
+
+    def as_vector(self, value: Any, where: str, length: int | tuple[int, ...]) -> tuple[float, ...]:
+        """A list of finite numbers of the given length (or one of several lengths)."""
+        lengths = (length,) if isinstance(length, int) else length
+        if not isinstance(value, (list, tuple)) or len(value) not in lengths:
+            want = " or ".join(str(n) for n in lengths)
+            raise self.error(f"{where} must be a list of {want} numbers, got {value!r}")
+        return tuple(self.as_float(x, f"{where}[{i}]") for i, x in enumerate(value))
+
+    def _convert(self, value: Any, tp: Any, where: str, meta: Mapping[str, Any]) -> Any:
+        rng = {k: meta[k] for k in _RANGE_KEYS if k in meta}
+        origin = typing.get_origin(tp)
+        if origin in (typing.Union, types.UnionType):
+            if value is None:
+                return None
+            args = [a for a in typing.get_args(tp) if a is not type(None)]
+            return self._convert(value, args[0], where, meta)
+        if tp is float:
+            return self.as_float(value, where, **rng)
+        if tp is int:
+            return self.as_int(value, where, **rng)
+        if tp is bool:
+            if not isinstance(value, bool):
+                raise self.error(f"{where} must be true or false, got {value!r}")
+            return value
+        if tp is str:
+            s = self.as_str(value, where)
+            if "choices" in meta and s not in meta["choices"]:
+                raise self.error(f"{where} must be one of {sorted(meta['choices'])}, got {value!r}")
+            return s
+        if isinstance(tp, type) and issubclass(tp, Enum):
+            try:
+                return tp(value)
+            except ValueError:
+                raise self.error(f"{where} must be one of {[m.value for m in tp]}, got {value!r}") from None
+        if origin is tuple:
+            targs = typing.get_args(tp)
+            if not isinstance(value, (list, tuple)):
+                raise self.error(f"{where} must be a list, got {value!r}")
+            if len(targs) == 2 and targs[1] is Ellipsis:
+                return tuple(self._convert(x, targs[0], f"{where}[{i}]", meta) for i, x in enumerate(value))
+            if len(value) != len(targs):
+                raise self.error(f"{where} must be a list of {len(targs)} values, got {value!r}")
+            return tuple(
+                self._convert(x, a, f"{where}[{i}]", meta)
+                for i, (x, a) in enumerate(zip(value, targs, strict=True))
+            )
+        if isinstance(tp, type) and dataclasses.is_dataclass(tp):
+            return self.from_mapping(tp, self.as_mapping(value, where), where)
+        raise TypeError(f"unsupported settings type {tp!r} at {where}")  # a programming error
+
+    def from_mapping(self, cls: type[T], mapping: Mapping[str, Any] | None, where: str) -> T:
+        """Build the frozen dataclass ``cls`` from ``mapping``; missing keys take the field defaults.
+
+        Parameters
+        ----------
+        cls : type
+            A dataclass whose fields are float, int, bool, str, Enum, tuples of those, nested
+            dataclasses or ``X | None``. Field metadata may give ``ge``, ``gt``, ``le``, ``lt`` and
+            ``choices``. A ``validate(where)`` method, if any, runs on the built object.
+        mapping : mapping or None
+            Values read from YAML (None means all defaults).
+        where : str
+            Dotted path of the mapping in its file, used in error messages.
+
+        Raises
+        ------
+        error
+            Naming the key and the value for unknown keys, wrong types, NaN or out-of-range values.
+        """
+        mapping = {} if mapping is None else self.as_mapping(mapping, where)
+        assert dataclasses.is_dataclass(cls)
+        fields = {f.name: f for f in dataclasses.fields(cls)}
+        self.check_keys(mapping, set(fields), where)
+        hints = typing.get_type_hints(cls)
+        kwargs: dict[str, Any] = {}
+        for name, value in mapping.items():
+            kwargs[name] = self._convert(value, hints[name], f"{where}.{name}", fields[name].metadata)
+        try:
+            obj = cls(**kwargs)
+        except TypeError as ex:
+            raise self.error(f"{where}: {ex}") from None
+        validate = getattr(obj, "validate", None)
+        if callable(validate):
+            validate(where)
+        return obj
+
+    def check_ranges(self, obj: Any, where: str) -> None:
+        """Check every numeric field of the dataclass ``obj`` against its metadata bounds (and NaN)."""
+        for f in dataclasses.fields(obj):
+            v = getattr(obj, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                continue
+            if not math.isfinite(float(v)):
+                raise self.error(f"{where}.{f.name} must be finite, got {v!r}")
+            self.check_range(
+                float(v), f"{where}.{f.name}", {k: f.metadata[k] for k in _RANGE_KEYS if k in f.metadata}
+            )
 
 
 def to_mapping(obj: Any) -> Any:
@@ -198,3 +245,15 @@ def to_mapping(obj: Any) -> Any:
     if isinstance(obj, Mapping):
         return {str(k): to_mapping(v) for k, v in obj.items()}
     return obj
+
+
+_scenario = Validator(ScenarioError)
+load_yaml = _scenario.load_yaml
+check_keys = _scenario.check_keys
+as_mapping = _scenario.as_mapping
+as_float = _scenario.as_float
+as_int = _scenario.as_int
+as_str = _scenario.as_str
+as_vector = _scenario.as_vector
+from_mapping = _scenario.from_mapping
+check_ranges = _scenario.check_ranges
