@@ -13,6 +13,9 @@ Entry points
     in ``finally`` with ``rclpy.try_shutdown()``. SIGINT and SIGTERM are handled here rather than by
     rclpy, so that each node's ``on_shutdown()`` (the driver's zero command and motor stop) runs while
     the context is still valid, before the nodes are destroyed.
+:func:`node_main`
+    The whole ``main`` of a node script: ``-h``/``--help`` prints its docstring, other options before
+    ``--ros-args`` are refused (exit 2), the rest goes to :func:`run_nodes`.
 """
 
 from __future__ import annotations
@@ -238,3 +241,41 @@ def split_own_args(argv: Sequence[str]) -> tuple[list[str], list[str]]:
         i = a.index("--ros-args")
         return a[:i], a[i:]
     return a, []
+
+
+def node_main(
+    prog: str,
+    doc: str | None,
+    build: Callable[[], Sequence[Any]],
+    argv: Sequence[str] | None = None,
+    errors: tuple[type[BaseException], ...] = (),
+) -> int:
+    """Run a node script that takes only ROS arguments: ``prog [-h] [--ros-args ...]``.
+
+    Parameters
+    ----------
+    prog : str
+        Script name, used in messages and as ``argv[0]`` for rclpy.
+    doc : str or None
+        What ``-h``/``--help`` prints (the script module's docstring).
+    build : callable
+        Returns the nodes to spin (see :func:`run_nodes`); called only when the arguments are valid.
+    argv : sequence of str, optional
+        The arguments after the script name (default ``sys.argv[1:]``).
+    errors : tuple of exception types
+        Raised while building: printed as ``prog: error: message``, exit 2 (see :func:`run_nodes`).
+
+    Returns
+    -------
+    int
+        0 after help, a signal or a shutdown; 1 when a callback raised; 2 for bad arguments.
+    """
+    args = [prog, *(sys.argv[1:] if argv is None else argv)]
+    own, _ = split_own_args(args[1:])
+    if own:
+        if own[0] in ("-h", "--help"):
+            print(doc)
+            return 0
+        print(f"{prog}: error: unexpected arguments {own}; give parameters after --ros-args", file=sys.stderr)
+        return 2
+    return run_nodes(prog, build, args, errors=errors)

@@ -23,21 +23,17 @@ PROG = "jetbot-driver"
 
 
 def main(argv: list[str] | None = None) -> int:
-    from formation_msgs_py.runtime import run_nodes, split_own_args
+    """Entry point of ``jetbot-driver``; returns the exit status (2 for bad parameters)."""
+    from formation_msgs_py.runtime import node_main
 
-    args = [PROG, *(sys.argv[1:] if argv is None else argv)]
-    own, _ = split_own_args(args[1:])
-    if own:
-        if own[0] in ("-h", "--help"):
-            print(__doc__)
-            return 0
-        print(f"{PROG}: error: unexpected arguments {own}; give parameters after --ros-args", file=sys.stderr)
-        return 2
+    def build() -> list[object]:
+        from .node import DriverNode
+
+        return [DriverNode()]
 
     from .backends import DriverError
-    from .node import DriverNode
 
-    return run_nodes(PROG, lambda: [DriverNode()], args, errors=(DriverError,))
+    return node_main(PROG, __doc__, build, argv, errors=(DriverError,))
 
 
 if __name__ == "__main__":

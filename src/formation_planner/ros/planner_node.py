@@ -243,18 +243,10 @@ class PlannerNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``formation-planner``; returns the exit status (2 for bad parameters)."""
-    from formation_msgs_py.runtime import run_nodes, split_own_args
+    from formation_msgs_py.runtime import node_main
 
-    args = [PROG, *(sys.argv[1:] if argv is None else argv)]
-    own, _ = split_own_args(args[1:])
-    if own:
-        if own[0] in ("-h", "--help"):
-            print(__doc__)
-            return 0
-        print(f"{PROG}: error: unexpected arguments {own}; give parameters after --ros-args", file=sys.stderr)
-        return 2
     # The solve runs on the node's worker thread, so a single-threaded executor never waits for it.
-    return run_nodes(PROG, lambda: [PlannerNode()], args, errors=(ImportError,))
+    return node_main(PROG, __doc__, lambda: [PlannerNode()], argv, errors=(ImportError,))
 
 
 if __name__ == "__main__":

@@ -127,17 +127,9 @@ class SimNode(Node):
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``formation-sim-node``; returns the exit status (2 for bad parameters)."""
-    from formation_msgs_py.runtime import run_nodes, split_own_args
+    from formation_msgs_py.runtime import node_main
 
-    args = [PROG, *(sys.argv[1:] if argv is None else argv)]
-    own, _ = split_own_args(args[1:])
-    if own:
-        if own[0] in ("-h", "--help"):
-            print(__doc__)
-            return 0
-        print(f"{PROG}: error: unexpected arguments {own}; give parameters after --ros-args", file=sys.stderr)
-        return 2
-    return run_nodes(PROG, lambda: [SimNode()], args)
+    return node_main(PROG, __doc__, lambda: [SimNode()], argv)
 
 
 if __name__ == "__main__":
