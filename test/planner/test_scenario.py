@@ -120,6 +120,7 @@ def test_named_shape_places_goals_and_offsets() -> None:
         ("arena.x", [3.0, -3.0], "arena.x must be \\[min, max\\]"),
         ("planner", {"kind": "gurobi"}, "planner.kind must be one of"),
         ("planner", {"milp": {"horizon": 1}}, "planner.milp.horizon must be >= 2"),
+        ("planner", {"milp": {"horizon": float("inf")}}, "planner.milp.horizon must be an integer, got inf"),
         ("sim", {"replan_period": -1}, "sim.replan_period must be > 0"),
         ("colour", "red", "unknown key\\(s\\) \\['colour'\\]"),
         ("robots", [], "robots must be a non-empty list"),
