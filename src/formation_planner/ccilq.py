@@ -28,9 +28,12 @@ Entry points
 Model (seed eq. 5)
 ------------------
 Joint state ``x = (x_1, y_1, theta_1, ..., x_R, y_R, theta_R)`` (n = 3R), player ``i`` controls
-``u_i = (v_i, omega_i)`` (m = 2R in all). Each robot follows the Euler unicycle of
-:mod:`formation_planner.dynamics`; around a nominal ``(x_bar, u_bar)`` it is the linear system
-``dx_{k+1} = A_k dx_k + B_k du_k + w_k`` with ``w_k ~ N(0, W)`` (``W`` block-diagonal per robot).
+``u_i = (v_i, omega_i)`` (m = 2R in all). Each robot follows the unicycle of
+:mod:`formation_planner.dynamics`, with Euler steps (the seed's eq. 5, ``CcilqProblem.midpoint``
+False, the planner's default) or midpoint steps (the heading at mid-step: the chord a turning
+robot really drives; ``discretisation: midpoint`` in the planner settings); around a
+nominal ``(x_bar, u_bar)`` it is the linear system ``dx_{k+1} = A_k dx_k + B_k du_k + w_k`` with
+``w_k ~ N(0, W)`` (``W`` block-diagonal per robot).
 
 Costs (seed eq. 6, built from the terms of §3.2.2)
 --------------------------------------------------
@@ -114,7 +117,7 @@ iterations).
    variables that keeps OSQP's ADMM iterations low); each robot's QP has a fixed sparsity pattern, is
    built once per problem size, then only ``update``-d and warm-started from the previous iterate
    (across replans, from the previous replan's solution shifted by the elapsed steps);
-6. line search: nonlinear (Euler) rollouts ``u = clip(u_bar + a du - K (x - x_bar - a dx))`` for the
+6. line search: nonlinear rollouts ``u = clip(u_bar + a du - K (x - x_bar - a dx))`` for the
    step lengths ``line_search`` in one batched rollout; the merit is the sum of the players' costs
    (with their Lagrangian terms) plus ``violation_weight`` times each constraint group's largest
    violation. The best step that lowers the merit is taken (a full step widens the trust region and
@@ -122,7 +125,8 @@ iterations).
    is stationary. The inner loop has converged when the accepted step changes no input by more than
    ``step_tolerance`` of its limit or the merit by less than ``cost_tolerance``.
 
-The returned plan is the last accepted nominal: an exact Euler rollout of inputs within the limits.
+The returned plan is the last accepted nominal: an exact rollout (the problem's steps) of inputs within
+the limits.
 
 Units: metres, radians, seconds. Arrays: R robots, N steps, O obstacles.
 """
@@ -489,7 +493,7 @@ class CcilqProblem:
     x0 : ndarray, shape (R, 3)
         Measured ``(x, y, theta)`` at step 0 (theta on the branch of ``initial_inputs``' rollout).
     initial_inputs : ndarray, shape (R, N, 2)
-        Inputs whose Euler rollout is the first nominal trajectory (clipped to the limits).
+        Inputs whose rollout is the first nominal trajectory (clipped to the limits).
     goal_targets : ndarray, shape (R, N, 2)
         C1 target of each robot at steps 1..N, m.
     reference : ndarray, shape (R, N, 2)
@@ -527,6 +531,10 @@ class CcilqProblem:
         ``(i, j)`` and ``(j, i)`` set: shared. Default: the robot of larger index yields.
     soft_weight : float
         Weight of the soft clearance penalty, per m^2 per step.
+    midpoint : bool
+        Unicycle steps with the heading at mid-step (``x+ = x + dt v cos(phi + dt omega / 2)``, see
+        :func:`formation_planner.dynamics.midpoint_step`), the chord a real turning robot drives;
+        False: the seed's Euler steps (eq. 5 / 14).
     """
 
     dt: float
@@ -553,6 +561,7 @@ class CcilqProblem:
     delta: float = 0.05
     pair_owner: FloatArray | None = None
     soft_weight: float = 0.0
+    midpoint: bool = False
 
     @property
     def n_robots(self) -> int:
@@ -682,7 +691,7 @@ class CcilqResult:
     ----------
     status : CcilqStatus
     states : ndarray, shape (R, N+1, 3)
-        Nominal trajectory: the exact Euler rollout of ``inputs`` from ``x0``.
+        Nominal trajectory: the exact rollout (the problem's steps) of ``inputs`` from ``x0``.
     inputs : ndarray, shape (R, N, 2)
         Nominal inputs (within the limits).
     gains : ndarray, shape (N, 2R, 3R)
@@ -968,6 +977,7 @@ class _Game:
         R, N = pb.n_robots, pb.horizon
         self.R, self.N, self.n, self.m = R, N, 3 * R, 2 * R
         self.n_obs = len(pb.obstacles)
+        self.half_step = 0.5 * pb.dt if pb.midpoint else 0.0  # s: where in a step the heading is taken
         self.pairs = [(i, j) for i in range(R) for j in range(i + 1, R)]
         self.pi = np.array([p[0] for p in self.pairs], dtype=np.int64)
         self.pj = np.array([p[1] for p in self.pairs], dtype=np.int64)
@@ -1041,17 +1051,20 @@ class _Game:
             np.minimum(np.maximum(u, self.lim_lo, out=u), self.lim_hi, out=u)
             U[:, :, k] = u
             th = X[:, :, k, 2]
-            X[:, :, k + 1, 0] = X[:, :, k, 0] + dt * u[..., 0] * np.cos(th)
-            X[:, :, k + 1, 1] = X[:, :, k, 1] + dt * u[..., 0] * np.sin(th)
+            psi = th + self.half_step * u[..., 1]
+            X[:, :, k + 1, 0] = X[:, :, k, 0] + dt * u[..., 0] * np.cos(psi)
+            X[:, :, k + 1, 1] = X[:, :, k, 1] + dt * u[..., 0] * np.sin(psi)
             X[:, :, k + 1, 2] = th + dt * u[..., 1]
         return X, U
 
     def linearise(self, xbar: FloatArray, ubar: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Joint Jacobians ``A`` (N, n, n) and ``B`` (N, n, m) of the Euler unicycles around the nominal."""
-        R, N, dt = self.R, self.N, self.pb.dt
-        phi = xbar[:, :N, 2].T  # (N, R)
-        v = ubar[:, :, 0].T
-        s, c = np.sin(phi), np.cos(phi)
+        """Joint Jacobians ``A`` (N, n, n) and ``B`` (N, n, m) of the unicycles around the nominal
+        (Euler, or midpoint: the heading ``psi = phi + h omega`` with ``h = dt / 2`` also makes the
+        position depend on ``omega``)."""
+        R, N, dt, h = self.R, self.N, self.pb.dt, self.half_step
+        v = ubar[:, :, 0].T  # (N, R)
+        psi = xbar[:, :N, 2].T + h * ubar[:, :, 1].T
+        s, c = np.sin(psi), np.cos(psi)
         ent = np.stack([-dt * v * s, dt * v * c, dt * c, dt * s], axis=-1)  # (N, R, 4)
         A = np.broadcast_to(np.eye(self.n), (N, self.n, self.n)).copy()
         B = np.zeros((N, self.n, self.m))
@@ -1061,6 +1074,8 @@ class _Game:
             A[:, a + 1, a + 2] = ent[:, i, 1]
             B[:, a, b] = ent[:, i, 2]
             B[:, a + 1, b] = ent[:, i, 3]
+            B[:, a, b + 1] = h * ent[:, i, 0]
+            B[:, a + 1, b + 1] = h * ent[:, i, 1]
             B[:, a + 2, b + 1] = dt
         return A, B
 
@@ -1891,9 +1906,10 @@ def monte_carlo(
     """Noisy closed-loop rollouts of ``result``'s feedback policy and the violation rate of every chance
     constraint of ``problem``.
 
-    Each rollout runs the Euler unicycle with ``x_{k+1} = f(x_k, u_k) + w_k``, ``w_k ~ N(0, W)`` (seed eq.
-    5), under ``u_k = -K_k x_k + g_k`` (eq. 9), from ``problem.x0``. ``clip_inputs`` saturates the inputs
-    at the limits (the chance constraints are formulated for the unsaturated policy).
+    Each rollout runs the problem's unicycle steps with ``x_{k+1} = f(x_k, u_k) + w_k``,
+    ``w_k ~ N(0, W)`` (seed eq. 5), under ``u_k = -K_k x_k + g_k`` (eq. 9), from ``problem.x0``.
+    ``clip_inputs`` saturates the inputs at the limits (the chance constraints are formulated for the
+    unsaturated policy).
 
     Parameters
     ----------
@@ -1922,8 +1938,9 @@ def monte_carlo(
         if clip_inputs:
             u = np.clip(u, lo, hi)
         w = np.einsum("rij,mrj->mri", L, rng.standard_normal((M, R, 3)))
-        X[:, :, k + 1, 0] = xk[..., 0] + dt * u[..., 0] * np.cos(xk[..., 2]) + w[..., 0]
-        X[:, :, k + 1, 1] = xk[..., 1] + dt * u[..., 0] * np.sin(xk[..., 2]) + w[..., 1]
+        psi = xk[..., 2] + (0.5 * dt * u[..., 1] if problem.midpoint else 0.0)
+        X[:, :, k + 1, 0] = xk[..., 0] + dt * u[..., 0] * np.cos(psi) + w[..., 0]
+        X[:, :, k + 1, 1] = xk[..., 1] + dt * u[..., 0] * np.sin(psi) + w[..., 1]
         X[:, :, k + 1, 2] = xk[..., 2] + dt * u[..., 1] + w[..., 2]
     P = X[:, :, 1:, :2]  # (M, R, N, 2)
     n_obs = len(problem.obstacles)

@@ -27,7 +27,7 @@ from .ccilq import CcilqProblem, CcilqResult, CcilqStatus, CcilqWarmStart, solve
 from .dynamics import rollout, rollout_towards, wrap
 from .geometry import signed_distance
 from .plan import Plan, PlanResult, PlanStatus
-from .planner import GuidedPlannerBase, poses_array
+from .planner import GuidedPlannerBase, poses_array, stuck_robots
 from .safety import check_plan
 from .scenario import Formation, Scenario
 from .settings import CcilqSettings, PlannerKind
@@ -155,6 +155,7 @@ class CcilqPlanner(GuidedPlannerBase):
         R, N, dt = len(scen.robots), s.horizon, s.dt
         lim = scen.limits
         radii = scen.radii
+        mid = s.discretisation == "midpoint"
         cold = self._warm is None or self._nominal is None
         budget = s.cold_time_limit if cold else s.time_limit
         stats: dict[str, float] = {"cold": 1.0 if cold else 0.0}
@@ -164,13 +165,13 @@ class CcilqPlanner(GuidedPlannerBase):
             th_prev = self.last_plan.sample(t)[:, 2]
             x0[:, 2] = th_prev + wrap(x0[:, 2] - th_prev)  # the heading on the previous plan's branch
         ref = self.reference(x0[:, :2], dt, N, s.ref_speed_fraction * lim.v_max)
-        guide_x, guide_u = rollout_towards(x0, ref, dt, lim.v_max, lim.omega_max)
+        guide_x, guide_u = rollout_towards(x0, ref, dt, lim.v_max, lim.omega_max, midpoint=mid)
         if not cold and self._nominal is not None:
             t0p, up = self._nominal
             shift = max(0, math.floor((t - t0p) / dt + 1e-6))
             idx = np.minimum(np.arange(N) + shift, up.shape[1] - 1)
             nom_u = up[:, idx].copy()
-            nom_x = rollout(x0, nom_u, dt)
+            nom_x = rollout(x0, nom_u, dt, midpoint=mid)
         else:
             shift = 0
             nom_u, nom_x = guide_u, guide_x
@@ -181,11 +182,7 @@ class CcilqPlanner(GuidedPlannerBase):
         targets = tg[:, :N].copy()
         rem_nom, rem_guide, rem_now = rem[:, N - 1], rem[:, 2 * N - 1], rem[:, 2 * N]
         if not cold:
-            # clearly less progress than the turn-and-go rollout, or short of the goal where the rollout
-            # reaches it (a robot at rest facing away: linearised, it cannot see that turning helps)
-            stuck = (rem_nom - rem_guide > s.nominal_switch) | (
-                (rem_nom > s.arrival_switch) & (rem_guide < 0.5 * rem_nom)
-            )
+            stuck = stuck_robots(rem_nom, rem_guide, s.nominal_switch, s.arrival_switch)
             nom_u[stuck] = guide_u[stuck]
             nom_x[stuck] = guide_x[stuck]
             targets[stuck] = tg[stuck, N : 2 * N]
@@ -206,9 +203,10 @@ class CcilqPlanner(GuidedPlannerBase):
         obs_hard = np.minimum(np.broadcast_to(c_full, (R, n_obs, N)), sd_now[:, :, None] - tol)
         obs_soft = np.broadcast_to(c_full, (R, n_obs, N)).copy()
         d_now = np.linalg.norm(x0[:, None, :2] - x0[None, :, :2], axis=2)
-        p_full = scen.d_min + 2 * ramp
-        pair_hard = np.minimum(p_full[None, None, :], d_now[:, :, None] - tol)
-        pair_soft = np.broadcast_to(p_full, (R, R, N)).copy()
+        caps = self.goal_pair_margins(x0[:, :2], s.goal_margin_release)  # (R, R)
+        p_full = scen.d_min + 2 * np.minimum(ramp[None, None, :], caps[:, :, None])  # (R, R, N)
+        pair_hard = np.minimum(p_full, d_now[:, :, None] - tol)
+        pair_soft = p_full.copy()
         # body-level slack of the verification (the part of the body clearance the start already lacks)
         clear_slack = np.zeros((R, N))
         if n_obs:
@@ -256,6 +254,7 @@ class CcilqPlanner(GuidedPlannerBase):
             delta=s.delta,
             pair_owner=owner,
             soft_weight=s.soft_weight,
+            midpoint=mid,
         )
         self.last_problem = problem
         spent = time.perf_counter() - t_start

@@ -20,7 +20,7 @@ planner's geometry.
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Protocol
 
 import numpy as np
@@ -160,6 +160,24 @@ class GuidedPlannerBase:
         """Geodesic distance to its goal from one point per robot (R, 2), m."""
         return self.targets_and_remaining(points[:, None, :])[1][:, 0]
 
+    def goal_pair_margins(
+        self, p0: FloatArray, release: float, measure: Callable[[FloatArray], FloatArray] | None = None
+    ) -> FloatArray:
+        """The most separation margin (per robot, beyond ``d_min / 2``) each pair's goals leave, m.
+
+        For pairs of robots both within ``release`` of their goals (positions ``p0`` (R, 2)):
+        ``max(measure(g_i - g_j) - d_min, 0) / 2``, so that a margin never holds two robots off goals
+        that are closer than ``d_min`` plus both margins (``d_min`` itself stays a hard constraint);
+        ``inf`` for the other pairs. ``measure`` maps differences (..., 2) to the separation the
+        planner's constraint sees (default: the Euclidean norm). Returns (R, R).
+        """
+        goals = self.scenario.goals
+        diff = goals[:, None, :] - goals[None, :, :]
+        gap = np.linalg.norm(diff, axis=2) if measure is None else measure(diff)
+        out = np.maximum(gap - self.scenario.d_min, 0.0) / 2
+        near = np.linalg.norm(p0 - goals, axis=1) < release
+        return np.asarray(np.where(near[:, None] & near[None, :], out, np.inf))
+
     def fallback(
         self, t: float, x0: FloatArray, dt: float, N: int, t_start: float, why: str, stats: dict[str, float]
     ) -> PlanResult:
@@ -245,12 +263,9 @@ class MilpPlanner(GuidedPlannerBase):
             nom_u = prev_inputs
             nom_u[:, :, 0] = np.clip(nom_u[:, :, 0], lim.v_min, lim.v_max)
             nom_x = rollout(x0, nom_u, dt, midpoint=mid)
-            # Linearised around a robot at rest, the model can only move it along its nominal heading;
-            # a robot whose replayed plan makes clearly less progress than the turn-and-go rollout
-            # along its shortest path takes that rollout as nominal instead.
             ends = np.stack([nom_x[:, -1, :2], guide_x[:, -1, :2]], axis=1)  # (R, 2, 2)
             rem = self.targets_and_remaining(ends)[1]
-            stuck = rem[:, 0] - rem[:, 1] > s.nominal_switch
+            stuck = stuck_robots(rem[:, 0], rem[:, 1], s.nominal_switch, s.arrival_switch)
             nom_x[stuck] = guide_x[stuck]
             nom_u[stuck] = guide_u[stuck]
             stats_switch = float(np.sum(stuck))
@@ -281,16 +296,22 @@ class MilpPlanner(GuidedPlannerBase):
         pair = np.zeros((R, R, N))
         pair_soft = np.zeros((R, R, N))
         sep_slack = np.zeros((R, R, N))
+        caps = self.goal_pair_margins(x0[:, :2], s.goal_margin_release, lambda d: (d @ self._sep.T).max(axis=-1))
         for i in range(R):
             for j in range(i + 1, R):
                 now_ij = float((self._sep @ (x0[i, :2] - x0[j, :2])).max())
+                margin_ij = float(caps[i, j])
+                ramp_ij = np.minimum(ramp, margin_ij)
                 hard_ij = float(
                     hard_clearance(
-                        np.array([now_ij]), np.array([scen.d_min]), 2 * s.hard_margin, s.recovery_tolerance
+                        np.array([now_ij]),
+                        np.array([scen.d_min]),
+                        2 * min(s.hard_margin, margin_ij),
+                        s.recovery_tolerance,
                     )[0]
                 )
-                pair[i, j] = pair[j, i] = scen.d_min + 2 * ramp
-                pair_soft[i, j] = pair_soft[j, i] = scen.d_min + 2 * ramp - hard_ij
+                pair[i, j] = pair[j, i] = scen.d_min + 2 * ramp_ij
+                pair_soft[i, j] = pair_soft[j, i] = scen.d_min + 2 * ramp_ij - hard_ij
                 sep_slack[i, j] = sep_slack[j, i] = max(scen.d_min - hard_ij, 0.0)
         ar = scen.arena
         infl = radii + s.safety_margin
@@ -408,6 +429,28 @@ class MilpPlanner(GuidedPlannerBase):
             rho *= s.trust_growth
             band *= s.trust_growth
         return self.fallback(t, x0, dt, N, t_start, why, stats)
+
+
+def stuck_robots(
+    rem_nominal: FloatArray, rem_guide: FloatArray, nominal_switch: float, arrival_switch: float
+) -> NDArray[np.bool_]:
+    """Which robots take the turn-and-go rollout as their nominal instead of their replayed plan.
+
+    Linearised around a robot at rest (or facing away), the model can move it only along its nominal
+    heading, so the optimiser may believe it stuck. A robot switches when its replayed plan ends
+    ``nominal_switch`` farther (geodesically) from its goal than the rollout, or, short of its goal,
+    ends farther than ``arrival_switch`` from it while the rollout gets at least twice as close.
+
+    Parameters
+    ----------
+    rem_nominal, rem_guide : ndarray, shape (R,)
+        Remaining path length to the goal from the end of the replayed plan and of the rollout, m.
+    nominal_switch, arrival_switch : float
+        The two thresholds, m.
+    """
+    rn = np.asarray(rem_nominal, dtype=float)
+    rg = np.asarray(rem_guide, dtype=float)
+    return np.asarray((rn - rg > nominal_switch) | ((rn > arrival_switch) & (rg < 0.5 * rn)))
 
 
 def hard_clearance(now: FloatArray, body: FloatArray, hard_margin: float, tol: float) -> FloatArray:

@@ -54,9 +54,15 @@ class MilpSettings:
         A robot already closer than its body clearance to an obstacle (or another robot) must not get
         closer, up to this tolerance, m: every face within it of the best one stays usable, so a
         robot that tracking error left a fraction of a millimetre inside can still round a corner.
+    goal_margin_release : float
+        Two robots both closer than this to their goals, whose goals are closer than ``d_min`` plus
+        both margins, keep only the margin their goals leave (``d_min`` stays hard), m.
     nominal_switch : float
         A robot whose replayed previous plan ends this much farther (geodesically) from its goal than
         a turn-and-go rollout along its shortest path takes the rollout as nominal, m.
+    arrival_switch : float
+        ... and so does a robot whose replayed plan ends farther than this from its goal while the
+        rollout gets at least twice as close, m (a robot at rest near its goal, facing away).
     trust_region : float
         Half-width of the box around the nominal (previous) plan in which each planned position must
         stay, m. It gives tight big-M values and lets pruning drop disjunctions that cannot matter.
@@ -115,7 +121,9 @@ class MilpSettings:
     hard_margin: float = _f(0.005, ge=0.0)
     margin_ramp: float = _f(0.6, ge=0.0)
     recovery_tolerance: float = _f(0.002, ge=0.0, le=0.05)
+    goal_margin_release: float = _f(0.3, ge=0.0)
     nominal_switch: float = _f(0.3, ge=0.0)
+    arrival_switch: float = _f(0.01, ge=0.0)
     trust_region: float = _f(0.5, gt=0.0)
     trust_growth: float = _f(2.0, ge=1.0)
     trust_attempts: int = field(default=2, metadata={"ge": 1, "le": 10})
@@ -157,6 +165,12 @@ class CcilqSettings:
     ----------
     dt : float
         Plan step, s.
+    discretisation : str
+        ``euler`` (the seed's eq. 5; default) or ``midpoint`` (heading at mid-step, second order).
+        The Euler chord of a turning robot misses its arc by about ``v dt sin(omega dt / 2)`` (3 mm
+        per step at 0.3 m/s, 2 rad/s and dt 0.1 s); at dt 0.1 s the tracked closed loop stays within
+        1.5 mm of Euler plans (seed_4), while midpoint games took 18 instead of 7 inner iterations
+        to converge cold on the diamond scenarios, hence the default.
     horizon : int
         Plan length in steps (the plan covers ``horizon * dt`` seconds); at least 50 by default.
     time_limit : float
@@ -208,6 +222,9 @@ class CcilqSettings:
     guide_margin : float
         Extra inflation of the shortest-path guidance over the planning clearance, m: room for the
         chance-constraint tightening so that the guidance's waypoints are reachable.
+    goal_margin_release : float
+        Two robots both closer than this to their goals, whose goals are closer than ``d_min`` plus
+        both margins, keep only the margin their goals leave (``d_min`` stays a constraint), m.
     nominal_switch : float
         A robot whose replayed previous plan ends this much farther (geodesically) from its goal
         than a turn-and-go rollout along its shortest path takes the rollout as nominal, m.
@@ -268,6 +285,7 @@ class CcilqSettings:
     """
 
     dt: float = _f(0.1, gt=0.0, le=1.0)
+    discretisation: str = field(default="euler", metadata={"choices": ("euler", "midpoint")})
     horizon: int = field(default=50, metadata={"ge": 2, "le": 400})
     time_limit: float = _f(0.045, gt=0.0)
     cold_time_limit: float = _f(1.0, gt=0.0)
@@ -290,6 +308,7 @@ class CcilqSettings:
     soft_weight: float = _f(200.0, ge=0.0)
     recovery_tolerance: float = _f(0.002, ge=0.0, le=0.05)
     guide_margin: float = _f(0.015, ge=0.0, le=0.5)
+    goal_margin_release: float = _f(0.3, ge=0.0)
     nominal_switch: float = _f(0.3, ge=0.0)
     arrival_switch: float = _f(0.01, ge=0.0)
     ref_speed_fraction: float = _f(0.9, gt=0.0, le=1.0)

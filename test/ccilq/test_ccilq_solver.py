@@ -11,12 +11,13 @@ from ccilq_testlib import BOX, make_problem
 
 from formation_planner.ccilq import (
     CcilqStatus,
+    _Game,
     gaussian_quantile,
     lqr_reference,
     polygon_distance,
     solve_ccilq,
 )
-from formation_planner.dynamics import linearise, rollout
+from formation_planner.dynamics import euler_step, linearise, midpoint_step, rollout
 from formation_planner.exceptions import ProblemDefinitionError
 from formation_planner.settings import CcilqSettings
 
@@ -115,6 +116,49 @@ def test_statuses_are_honest_and_the_plan_stays_dynamically_consistent() -> None
     # the policy u = -K x + g reproduces the nominal inputs on the nominal states
     for k in (0, 10, 39):
         assert full.policy(k, full.states[:, k]) == pytest.approx(full.inputs[:, k], abs=1e-9)
+
+
+@pytest.mark.parametrize("midpoint", [False, True])
+def test_game_jacobians_match_finite_differences_of_its_rollout(midpoint: bool) -> None:
+    """The game's A, B are the derivatives of the step it rolls out (Euler, or heading at mid-step,
+    where the position also depends on omega)."""
+    x0 = np.array([[0.0, 0.0, 0.3], [0.5, 0.4, -1.0]])
+    goals = np.array([[1.5, 0.2], [-0.5, 0.4]])
+    N = 3
+    u = np.array([[[0.25, 1.5], [0.1, -2.0], [0.3, 0.5]], [[0.2, -1.0], [0.05, 1.8], [0.15, 0.0]]])
+    pb = make_problem(x0, goals, N=N, midpoint=midpoint, initial_inputs=u)
+    g = _Game(pb, CcilqSettings())
+    xbar = rollout(x0, u, pb.dt, midpoint=midpoint)
+    A, B = g.linearise(xbar, u)
+    step = midpoint_step if midpoint else euler_step
+    h = 1e-6
+    for k in range(N):
+        xk, uk = xbar[:, k].reshape(-1), u[:, k].reshape(-1)
+        f0 = step(xk.reshape(2, 3), uk.reshape(2, 2), pb.dt).reshape(-1)
+        for c in range(6):
+            e = np.zeros(6)
+            e[c] = h
+            fd = (step((xk + e).reshape(2, 3), uk.reshape(2, 2), pb.dt).reshape(-1) - f0) / h
+            assert A[k][:, c] == pytest.approx(fd, abs=1e-5)
+        for c in range(4):
+            e = np.zeros(4)
+            e[c] = h
+            fd = (step(xk.reshape(2, 3), (uk + e).reshape(2, 2), pb.dt).reshape(-1) - f0) / h
+            assert B[k][:, c] == pytest.approx(fd, abs=1e-5)
+    if midpoint:
+        assert np.abs(B[:, 0, 1]).max() > 1e-4  # omega moves the position within the step
+    else:
+        assert np.all(B[:, 0, 1] == 0.0)
+
+
+def test_midpoint_game_converges_to_its_own_exact_rollout() -> None:
+    x0 = np.array([[0.0, 0.0, 0.8]])
+    u0 = np.tile([0.2, 0.0], (1, 40, 1))
+    pb = make_problem(x0, np.array([[1.0, -0.3]]), N=40, midpoint=True, initial_inputs=u0)
+    res = solve_ccilq(pb, CcilqSettings(cold_time_limit=30.0))
+    assert res.status is CcilqStatus.CONVERGED
+    assert res.states == pytest.approx(rollout(x0, res.inputs, pb.dt, midpoint=True), abs=1e-12)
+    assert not np.allclose(res.states, rollout(x0, res.inputs, pb.dt), atol=1e-4)  # it turned
 
 
 def _cost(pb, res) -> float:  # type: ignore[no-untyped-def]

@@ -12,8 +12,8 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from formation_planner.exceptions import ProblemDefinitionError, ScenarioError
-from formation_planner.plan import PlanStatus
-from formation_planner.planner import MilpPlanner, make_planner
+from formation_planner.plan import Plan, PlanStatus
+from formation_planner.planner import MilpPlanner, make_planner, stuck_robots
 from formation_planner.safety import check_plan, trajectory_figures
 from formation_planner.scenario import Scenario, scenario_from_dict
 from formation_planner.settings import PlannerKind
@@ -197,3 +197,42 @@ def test_robot_next_to_the_arena_wall_stays_inside() -> None:
     y = res.plan.states[0, :, 1]
     assert y.max() <= 1.5 - 0.08 + 1e-9
     assert not check_plan(res.plan, s.radii, s.obstacles, s.arena, s.d_min)
+
+
+def test_stuck_robots_known_answers() -> None:
+    rem_nom = np.array([1.0, 0.2, 0.2, 0.005, 0.2])
+    rem_guide = np.array([0.6, 0.15, 0.05, 0.0, 0.1])
+    # 0: 0.4 m less progress; 1: near, rollout not twice as close; 2: near, rollout 4x closer;
+    # 3: already within arrival_switch; 4: exactly twice as close is not enough
+    assert stuck_robots(rem_nom, rem_guide, 0.3, 0.01).tolist() == [True, False, True, False, False]
+
+
+def test_robot_at_rest_near_its_goal_facing_away_turns_back_to_it() -> None:
+    """0.2 m short of its goal, at rest and facing away: linearised around rest the model could only
+    drive it along its heading; the planner switches its nominal to the turn-and-go rollout."""
+    s = scen([{"id": "r", "radius": 0.08, "start": [0.0, 0.0, 1.5708], "goal": [0.0, -0.2]}])
+    p = make_planner(s)
+    assert isinstance(p, MilpPlanner)
+    p.last_plan = Plan.at_rest(s.ids, 0.0, p.dt, p.settings.horizon, s.starts)
+    res = p.plan(0.0, s.starts)
+    assert res.status.is_new_plan
+    end = res.plan.states[0, -1, :2]
+    assert float(np.linalg.norm(end - [0.0, -0.2])) < 0.02
+    assert res.stats["nominal_switched"] == 1.0
+
+
+@pytest.mark.parametrize("kind", ["milp", "ccilq"])
+def test_goals_closer_than_the_margins_allow_are_still_reached(kind: str) -> None:
+    """Goals 0.205 m apart (d_min 0.2 m, margins 2 x 15 mm): near their goals the pair keeps only the
+    margin the goals leave, so both arrive within 5 mm, never closer than d_min."""
+    from formation_planner.sim import simulate
+
+    robots = [
+        {"id": "a", "radius": 0.08, "start": [1.0, 0.4, 3.1416], "goal": [-0.5, 0.1025]},
+        {"id": "b", "radius": 0.08, "start": [1.0, -0.4, 3.1416], "goal": [-0.5, -0.1025]},
+    ]
+    s = scen(robots, d_min=0.2, sim={"goal_tolerance": 0.005, "t_max": 40.0})
+    res = simulate(s, kind=kind)
+    assert res.reached, res.final_errors
+    assert res.figures.min_robot_distance_m >= 0.2 - 1e-3
+    assert res.figures.collisions == 0
