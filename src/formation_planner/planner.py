@@ -296,7 +296,9 @@ class MilpPlanner(GuidedPlannerBase):
         pair = np.zeros((R, R, N))
         pair_soft = np.zeros((R, R, N))
         sep_slack = np.zeros((R, R, N))
-        caps = self.goal_pair_margins(x0[:, :2], s.goal_margin_release, lambda d: (d @ self._sep.T).max(axis=-1))
+        caps = self.goal_pair_margins(
+            x0[:, :2], s.goal_margin_release, lambda d: (d @ self._sep.T).max(axis=-1)
+        )
         for i in range(R):
             for j in range(i + 1, R):
                 now_ij = float((self._sep @ (x0[i, :2] - x0[j, :2])).max())

@@ -66,6 +66,7 @@ def test_cli_runs_each_case_with_both_planners_side_by_side(tmp_path) -> None:  
     rows = [line for line in table if line.startswith("|")]
     assert len(rows) == 4  # header, separator, two cases
     assert len({line.count("|") for line in rows}) == 1  # every row has the header's columns
+    assert "8.0 s" in rows[2] and "| - | - | - |" in rows[3]  # the seed's figure on the CCILQ row only
     args = ["--planner", "ccilq", "--only", "ccilq_line", "--no-milp", "--json", str(out), "--quiet"]
     assert main(args) == 0
     assert [c["planner"] for c in json.loads(out.read_text())["cases"]] == ["ccilq"]

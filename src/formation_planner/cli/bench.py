@@ -51,8 +51,10 @@ def _grid_cases(args: argparse.Namespace) -> list[tuple[int, int]]:
 def _line(c: dict[str, Any], ccilq_columns: bool = False) -> str:
     if c.get("planner") == "ccilq":  # the seed's CCILQ convergence time (§2.4), where it gives one
         seed = c.get("seed_converge_s")
-    else:  # the seed's MILP solve time (Fig. 14)
+    elif str(c.get("name", "")).startswith("grid_"):  # the seed's MILP solve time (Fig. 14, its grid)
         seed = SEED_FIG14_S.get((c["robots"], c["obstacles"]))
+    else:
+        seed = None
     seed_s = f"{seed:.1f} s" if seed is not None else "-"
     extra = ""
     if "converge_s" in c:
