@@ -26,8 +26,8 @@ demo: install
 	$(BIN)/formation-demo --scenario $(SCENARIO) --out $(OUT)
 
 lint: install-test
-	$(BIN)/ruff check src test
-	$(BIN)/ruff format --check src test
+	$(BIN)/ruff check src test scripts
+	$(BIN)/ruff format --check src test scripts
 
 typecheck: install-test
 	$(BIN)/mypy
