@@ -79,6 +79,20 @@ class Lab:
             p = self.truth[rid][-1][1].pose.position
         return p.x, p.y
 
+    def position_at(self, rid: str, t: float) -> tuple[float, float] | None:
+        """``rid``'s true position in the first pose stamped at or after ``t`` (None: none yet). The
+        probe may lag behind some topics on a loaded machine: judge by stamps, not by arrival."""
+        with self.probe.lock:
+            msgs = [m for _, m in self.truth[rid]]
+        for m in msgs:
+            if stamp_to_seconds(m.header.stamp) >= t:
+                return m.pose.position.x, m.pose.position.y
+        return None
+
+    def last_cmd_stamp(self, rid: str) -> float:
+        with self.probe.lock:
+            return max((stamp_to_seconds(m.header.stamp) for _, m in self.cmds[rid]), default=-1.0)
+
     def last_truth_stamp(self, rid: str) -> float:
         with self.probe.lock:
             return stamp_to_seconds(self.truth[rid][-1][1].header.stamp)
@@ -150,7 +164,8 @@ def test_a_robot_losing_its_poses_stops_and_the_others_hold(lab: Lab):
     wait_until(lab.all_moving, 3.0, "every robot moving")
     lab.procs.stop("sim_b", signal.SIGKILL)  # jetbot2's poses stop, like a robot the camera lost
     wait_until(lambda: lab.driver_reason("jetbot2") == "pose_stale", 3.0, "jetbot2's driver to stop")
-    time.sleep(0.3)
+    seen = lab.probe.now()
+    wait_until(lambda: lab.last_cmd_stamp("jetbot2") >= seen + 0.3, 5.0, "the probe to catch up")
     cut = lab.last_truth_stamp("jetbot2")  # sim_b's last tick: its last pose carries this stamp
     late = [t - cut for t in lab.moving("jetbot2", cut)]
     assert (max(late) if late else 0.0) <= 1.0, f"jetbot2 still commanded motion {max(late):.2f} s after"
@@ -163,13 +178,18 @@ def test_a_robot_losing_its_poses_stops_and_the_others_hold(lab: Lab):
     assert "obstacle at its last position" in st.reason
     # the others hold: after a short settling their commands are zero and they stay put
     time.sleep(1.0)
-    before = {r: lab.position(r) for r in ("jetbot1", "jetbot3")}
     t = lab.probe.now()
-    time.sleep(1.0)
-    for r in ("jetbot1", "jetbot3"):
-        x0, y0 = before[r]
-        x1, y1 = lab.position(r)
-        assert abs(x1 - x0) + abs(y1 - y0) < 0.01, f"{r} moved while holding"
+    held = ("jetbot1", "jetbot3")
+    wait_until(
+        lambda: all(lab.last_truth_stamp(r) >= t + 1.0 and lab.last_cmd_stamp(r) >= t + 1.0 for r in held),
+        5.0,
+        "poses and commands of the next second",
+    )
+    for r in held:
+        before, after = lab.position_at(r, t), lab.position_at(r, t + 1.0)
+        assert before is not None and after is not None
+        moved = abs(after[0] - before[0]) + abs(after[1] - before[1])
+        assert moved < 0.01, f"{r} moved {moved:.3f} m while holding"
         assert not lab.moving(r, t), f"{r} was commanded to move while holding"
         assert lab.driver_reason(r) is None  # following its hold plan, not stopped by a timeout
     # the pose stream comes back: planning resumes and the robots drive on
@@ -187,7 +207,8 @@ def test_killing_the_planner_stops_every_driver_within_its_plan_timeout(lab: Lab
         PLAN_TIMEOUT + 3.0,
         "every driver to stop",
     )
-    time.sleep(0.3)
+    seen = lab.probe.now()
+    wait_until(lambda: all(lab.last_cmd_stamp(r) >= seen + 0.3 for r in IDS), 5.0, "the probe to catch up")
     for r in IDS:
         late = [t - cut for t in lab.moving(r, cut)]
         assert (max(late) if late else 0.0) <= PLAN_TIMEOUT + 0.3, f"{r} moved {max(late):.2f} s after"
