@@ -128,6 +128,7 @@ def lab(module_procs: Procs, module_probe: Probe) -> Iterator[Lab]:
     lab = Lab(p, q, status, cmds, driver, truth, goal_pub)
     wait_until(lambda: status and lab.last_status().state is PlannerState.WAITING_FOR_GOAL, 40.0, "the lab")
     wait_until(lambda: all(driver[r] for r in IDS) and goal_pub.get_subscription_count() > 0, 10.0, "drivers")
+    wait_until(lambda: all(truth[r] for r in IDS), 20.0, "every robot's ground truth at the probe")
     yield lab
 
 

@@ -82,7 +82,8 @@ def test_replayed_poses_feed_the_planner_and_its_plans_start_from_them(procs: Pr
         ],
     )
     wait_until(lambda: status, 30.0, "the planner")
-    procs.start("replay", [script("formation-replay"), str(BAG)])
+    # the planner subscribes to every pose topic: start once they are matched (discovery under load)
+    procs.start("replay", [script("formation-replay"), str(BAG), "--wait-for-subscribers", "20"])
     assert procs.procs["replay"].wait(timeout=30.0) == 0
     assert "published 279 messages" in procs.log("replay")
     wait_until(

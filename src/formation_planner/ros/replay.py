@@ -5,6 +5,7 @@ Usage::
     formation-replay run.mcap
     formation-replay test/data/replay_poses.mcap --topics /jetbot1/pose --rate 0.5
     formation-replay run.mcap --no-restamp --ros-args -r __ns:=/lab
+    formation-replay run.mcap --wait-for-subscribers 10   # start once every topic has a subscriber
 
 Messages are published in their recorded order, each at ``start + (t - t_first) / rate`` where ``t``
 is its log (arrival) time. By default every ``std_msgs/Header`` stamp in a message is shifted by
@@ -71,8 +72,13 @@ def replay(
     restamp: bool = True,
     delay: float = 0.0,
     should_stop: Any = None,
+    wait_subscribers: float = 0.0,
 ) -> int:
-    """Publish the recording at ``path`` from ``node``; returns the number of messages published."""
+    """Publish the recording at ``path`` from ``node``; returns the number of messages published.
+
+    With ``wait_subscribers`` > 0, playback starts once every topic has a matched subscriber (or
+    after that many seconds, with a warning naming the topics that have none), then ``delay`` s.
+    """
     from rclpy.serialization import deserialize_message
 
     pubs: dict[tuple[str, str], Any] = {}
@@ -84,6 +90,14 @@ def replay(
         if (topic, msgtype) not in pubs:
             classes[msgtype] = message_class(msgtype)
             pubs[(topic, msgtype)] = node.create_publisher(classes[msgtype], topic, _publisher_qos(topic))
+    if wait_subscribers > 0:
+        end = time.monotonic() + wait_subscribers
+        alone = [t for (t, _), pub in pubs.items() if pub.get_subscription_count() == 0]
+        while alone and time.monotonic() < end and not (should_stop is not None and should_stop()):
+            time.sleep(0.02)
+            alone = [t for (t, _), pub in pubs.items() if pub.get_subscription_count() == 0]
+        if alone:
+            node.get_logger().warning(f"no subscriber after {wait_subscribers:g} s on {sorted(alone)}")
     if delay > 0:
         time.sleep(delay)
     t_first = messages[0][2]
@@ -119,6 +133,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--delay", type=float, default=0.5, help="seconds to wait for subscribers to match (default 0.5)"
     )
+    p.add_argument(
+        "--wait-for-subscribers",
+        type=float,
+        default=0.0,
+        metavar="TIMEOUT",
+        help="first wait up to TIMEOUT s until every topic has a subscriber (default: do not wait)",
+    )
     return p
 
 
@@ -136,6 +157,12 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(own)
     if not args.rate > 0:
         print(f"{PROG}: error: --rate must be > 0, got {args.rate}", file=sys.stderr)
+        return 2
+    if not args.wait_for_subscribers >= 0:
+        print(
+            f"{PROG}: error: --wait-for-subscribers must be >= 0, got {args.wait_for_subscribers}",
+            file=sys.stderr,
+        )
         return 2
     stop = {"flag": False}
 
@@ -155,6 +182,7 @@ def main(argv: list[str] | None = None) -> int:
             not args.no_restamp,
             args.delay,
             lambda: stop["flag"],
+            args.wait_for_subscribers,
         )
         print(f"{PROG}: published {n} messages from {args.bag}")
         time.sleep(0.2)  # let reliable messages leave before the node goes
