@@ -205,7 +205,10 @@ class CcilqPlanner(GuidedPlannerBase):
         d_now = np.linalg.norm(x0[:, None, :2] - x0[None, :, :2], axis=2)
         caps = self.goal_pair_margins(x0[:, :2], s.goal_margin_release)  # (R, R)
         p_full = scen.d_min + 2 * np.minimum(ramp[None, None, :], caps[:, :, None])  # (R, R, N)
-        pair_hard = np.minimum(p_full, d_now[:, :, None] - tol)
+        # never stricter than the current distance (less tol), but never below d_min - tol unless
+        # already deeper: without that floor each replan could allow tol closer than the last
+        floor = np.where(d_now >= scen.d_min - tol, np.maximum(scen.d_min - tol, d_now - tol), d_now - tol)
+        pair_hard = np.minimum(p_full, floor[:, :, None])
         pair_soft = p_full.copy()
         # body-level slack of the verification (the part of the body clearance the start already lacks)
         clear_slack = np.zeros((R, N))

@@ -161,20 +161,26 @@ class GuidedPlannerBase:
         return self.targets_and_remaining(points[:, None, :])[1][:, 0]
 
     def goal_pair_margins(
-        self, p0: FloatArray, release: float, measure: Callable[[FloatArray], FloatArray] | None = None
+        self,
+        p0: FloatArray,
+        release: float,
+        measure: Callable[[FloatArray], FloatArray] | None = None,
+        floor: float = 0.0025,
     ) -> FloatArray:
         """The most separation margin (per robot, beyond ``d_min / 2``) each pair's goals leave, m.
 
         For pairs of robots both within ``release`` of their goals (positions ``p0`` (R, 2)):
-        ``max(measure(g_i - g_j) - d_min, 0) / 2``, so that a margin never holds two robots off goals
-        that are closer than ``d_min`` plus both margins (``d_min`` itself stays a hard constraint);
-        ``inf`` for the other pairs. ``measure`` maps differences (..., 2) to the separation the
-        planner's constraint sees (default: the Euclidean norm). Returns (R, R).
+        ``max((measure(g_i - g_j) - d_min) / 2, floor)``, so that a margin never holds two robots
+        off goals that are closer than ``d_min`` plus both margins (``d_min`` itself stays a hard
+        constraint, and ``floor`` (m) is kept for tracking error: goals closer than
+        ``d_min + 2 floor`` are reached to within ``floor``); ``inf`` for the other pairs.
+        ``measure`` maps differences (..., 2) to the separation the planner's constraint sees
+        (default: the Euclidean norm). Returns (R, R).
         """
         goals = self.scenario.goals
         diff = goals[:, None, :] - goals[None, :, :]
         gap = np.linalg.norm(diff, axis=2) if measure is None else measure(diff)
-        out = np.maximum(gap - self.scenario.d_min, 0.0) / 2
+        out = np.maximum((gap - self.scenario.d_min) / 2, floor)
         near = np.linalg.norm(p0 - goals, axis=1) < release
         return np.asarray(np.where(near[:, None] & near[None, :], out, np.inf))
 

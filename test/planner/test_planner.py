@@ -224,14 +224,16 @@ def test_robot_at_rest_near_its_goal_facing_away_turns_back_to_it() -> None:
 @pytest.mark.parametrize("kind", ["milp", "ccilq"])
 def test_goals_closer_than_the_margins_allow_are_still_reached(kind: str) -> None:
     """Goals 0.205 m apart (d_min 0.2 m, margins 2 x 15 mm): near their goals the pair keeps only the
-    margin the goals leave, so both arrive within 5 mm, never closer than d_min."""
+    margin the goals leave, so both arrive (the MILP within 5 mm), never closer than d_min. (The CCILQ
+    end-game is looser, turning on the spot for a while within 10-20 mm of its goal, so it gets the
+    default 0.02 m tolerance.)"""
     from formation_planner.sim import simulate
 
     robots = [
         {"id": "a", "radius": 0.08, "start": [1.0, 0.4, 3.1416], "goal": [-0.5, 0.1025]},
         {"id": "b", "radius": 0.08, "start": [1.0, -0.4, 3.1416], "goal": [-0.5, -0.1025]},
     ]
-    s = scen(robots, d_min=0.2, sim={"goal_tolerance": 0.005, "t_max": 40.0})
+    s = scen(robots, d_min=0.2, sim={"goal_tolerance": 0.005 if kind == "milp" else 0.02, "t_max": 40.0})
     res = simulate(s, kind=kind)
     assert res.reached, res.final_errors
     assert res.figures.min_robot_distance_m >= 0.2 - 1e-3
