@@ -117,8 +117,11 @@ def _reader(path: Path) -> Any:
     return AnyReader([path], default_typestore=typestore())
 
 
-def read_raw(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[tuple[str, str, int, bytes]]:
-    """``(topic, msgtype, log_time_ns, cdr_bytes)`` of a recording, in log-time order."""
+def _read(
+    path: str | Path, topics: Iterable[str] | None, decode: bool
+) -> Iterator[tuple[str, str, int, Any]]:
+    """``(topic, msgtype, log_time_ns, payload)`` in log-time order: CDR bytes, or (``decode``) the
+    deserialised message."""
     p = Path(path)
     want = set(topics) if topics is not None else None
     try:
@@ -127,30 +130,24 @@ def read_raw(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[
             if not cons:  # rosbags reads every connection when given none
                 return
             for con, t, raw in r.messages(connections=cons):
-                yield con.topic, con.msgtype, int(t), bytes(raw)
+                payload = r.deserialize(raw, con.msgtype) if decode else bytes(raw)
+                yield con.topic, con.msgtype, int(t), payload
     except BagError:
         raise
     except Exception as ex:  # rosbags raises several types for unreadable files
         raise BagError(f"cannot read {p}: {ex}") from ex
 
 
+def read_raw(path: str | Path, topics: Iterable[str] | None = None) -> Iterator[tuple[str, str, int, bytes]]:
+    """``(topic, msgtype, log_time_ns, cdr_bytes)`` of a recording, in log-time order."""
+    return _read(path, topics, decode=False)
+
+
 def read_messages(
     path: str | Path, topics: Iterable[str] | None = None
 ) -> Iterator[tuple[str, str, int, Any]]:
     """``(topic, msgtype, log_time_ns, message)`` of a recording, in log-time order."""
-    p = Path(path)
-    want = set(topics) if topics is not None else None
-    try:
-        with _reader(p) as r:
-            cons = [c for c in r.connections if want is None or c.topic in want]
-            if not cons:  # rosbags reads every connection when given none
-                return
-            for con, t, raw in r.messages(connections=cons):
-                yield con.topic, con.msgtype, int(t), r.deserialize(raw, con.msgtype)
-    except BagError:
-        raise
-    except Exception as ex:
-        raise BagError(f"cannot read {p}: {ex}") from ex
+    return _read(path, topics, decode=True)
 
 
 def topic_counts(path: str | Path) -> dict[tuple[str, str], int]:
