@@ -164,6 +164,22 @@ def plan_times_ns_from(t0_ns: int, dt: float, n: int) -> list[int]:
     return [int(t0_ns) + round(k * step) for k in range(n)]
 
 
+def t0_ns_on_grid(t0: float, dt: float, anchor_t0: float, anchor_ns: int, tol_s: float = 1e-6) -> int | None:
+    """Exact nanosecond time of ``t0`` when it lies on the grid ``anchor_t0 + m dt`` (m >= 0), else None.
+
+    A plan kept as a fallback is the previous plan trimmed by whole steps: its float ``t0`` is the
+    previous ``t0`` plus ``m dt``. Stamping it from ``anchor_ns`` (the previous plan's exact first stamp)
+    keeps its pose stamps identical to the ones already published; rounding the float ``t0`` (about
+    1.8e9 s of ROS time, so 240 ns resolution) would move them by up to a few hundred nanoseconds.
+    """
+    if not (dt > 0 and math.isfinite(t0) and math.isfinite(anchor_t0)):
+        return None
+    m = round((t0 - anchor_t0) / dt)
+    if m < 0 or abs(t0 - (anchor_t0 + m * dt)) > tol_s:
+        return None
+    return int(anchor_ns) + round(m * dt * 1e9)
+
+
 def plan_to_paths(plan: _JointPlan, frame: str = WORLD_FRAME, t0_ns: int | None = None) -> dict[str, Any]:
     """One ``nav_msgs/Path`` per robot of a joint plan (times in seconds of ROS time); ``t0_ns`` gives
     the first time exactly (e.g. the pose stamp the plan was made from; default: ``plan.t0`` rounded)."""

@@ -19,6 +19,7 @@ planner's geometry.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Protocol
@@ -97,9 +98,16 @@ class GuidedPlannerBase:
 
     kind: PlannerKind
 
-    def __init__(self, scenario: Scenario, margin: float, bevel_angle: float | None = None) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        margin: float,
+        bevel_angle: float | None = None,
+        fallback_deviation: float = math.inf,
+    ) -> None:
         self.scenario = scenario
         self.margin = float(margin)
+        self.fallback_deviation = float(fallback_deviation)  # m
         self.bevel_angle = bevel_angle
         self._routers: dict[float, Router] = {}
         self.last_plan: Plan | None = None
@@ -187,19 +195,31 @@ class GuidedPlannerBase:
     def fallback(
         self, t: float, x0: FloatArray, dt: float, N: int, t_start: float, why: str, stats: dict[str, float]
     ) -> PlanResult:
-        """The previous plan trimmed to ``t`` (FALLBACK) or, without one, hold in place (INFEASIBLE)."""
-        if self.last_plan is not None and self.last_plan.ids == self.scenario.ids:
-            plan = self.last_plan.trimmed(t)
-            self.last_plan = plan
-            return PlanResult(
-                PlanStatus.FALLBACK,
-                plan,
-                time.perf_counter() - t_start,
-                f"fallback to the previous plan: {why}",
-                None,
-                stats,
+        """The previous plan trimmed to ``t`` (FALLBACK) or, without one or when a measured position
+        ``x0`` is more than ``fallback_deviation`` from where that plan puts the robot at ``t``, hold
+        in place (INFEASIBLE)."""
+        prev = self.last_plan
+        if prev is not None and prev.ids == self.scenario.ids:
+            off = np.linalg.norm(np.asarray(x0)[:, :2] - prev.sample(t)[:, :2], axis=1)
+            if float(off.max()) <= self.fallback_deviation:
+                plan = prev.trimmed(t)
+                self.last_plan = plan
+                return PlanResult(
+                    PlanStatus.FALLBACK,
+                    plan,
+                    time.perf_counter() - t_start,
+                    f"fallback to the previous plan: {why}",
+                    None,
+                    stats,
+                )
+            r = int(off.argmax())
+            why = (
+                f"{why}; {self.scenario.ids[r]} is {off[r]:.3f} m off the previous plan "
+                f"(fallback_deviation {self.fallback_deviation} m)"
             )
         plan = Plan.at_rest(self.scenario.ids, t, dt, N, x0)
+        if prev is not None:
+            self.last_plan = plan  # what the robots now do: the next fallback keeps them there
         return PlanResult(
             PlanStatus.INFEASIBLE,
             plan,
@@ -237,7 +257,9 @@ class MilpPlanner(GuidedPlannerBase):
 
     def __init__(self, scenario: Scenario, settings: MilpSettings | None = None) -> None:
         self.settings = settings or scenario.planner.milp
-        super().__init__(scenario, self.settings.safety_margin, self.settings.bevel_angle)
+        super().__init__(
+            scenario, self.settings.safety_margin, self.settings.bevel_angle, self.settings.fallback_deviation
+        )
         s = self.settings
         self._sep = regular_polygon_normals(s.separation_faces)
         # Each obstacle's constraint faces: its own plus corner bevels, with the raw support values.

@@ -20,6 +20,7 @@ from formation_msgs_py.convert import (
     pose_from_msg,
     pose_to_msg,
     quaternion_to_yaw,
+    t0_ns_on_grid,
     twist_from_msg,
     twist_to_msg,
     yaw_to_quaternion,
@@ -76,6 +77,25 @@ def test_plan_to_paths_stamps_every_pose_with_its_due_time_and_recovers_the_inpu
         assert times == pytest.approx(plan.times, abs=1e-6)
         assert states == pytest.approx(plan.states[r], abs=1e-9)  # headings unwrapped again
         assert inp == pytest.approx(inputs[r], abs=1e-6)  # Euler steps are inverted exactly
+
+
+def test_a_trimmed_plan_keeps_the_exact_stamps_of_the_plan_it_was_cut_from():
+    t0_ns = 1_797_232_051_624_473_553  # a pose stamp: not representable as a float of seconds
+    rng = np.random.default_rng(2)
+    inputs = np.stack([rng.uniform(0, 0.3, (1, 12)), rng.uniform(-1, 1, (1, 12))], axis=2)
+    plan = Plan(("a",), t0_ns * 1e-9, 0.25, rollout(np.zeros((1, 3)), inputs, 0.25), inputs)
+    sent = plan_to_paths(plan, t0_ns=t0_ns)["a"]
+    cut = plan.trimmed(plan.t0 + 3 * 0.25 + 0.1)  # three whole steps dropped
+    ns = t0_ns_on_grid(cut.t0, cut.dt, plan.t0, t0_ns)
+    assert ns == t0_ns + 3 * 250_000_000
+    kept = plan_to_paths(cut, t0_ns=ns)["a"]
+    stamps = [p.header.stamp.sec * 10**9 + p.header.stamp.nanosec for p in sent.poses]
+    assert [p.header.stamp.sec * 10**9 + p.header.stamp.nanosec for p in kept.poses][:10] == stamps[3:]
+    rounded = plan_to_paths(cut)["a"].poses[0].header.stamp  # what rounding the float t0 gives
+    assert rounded.sec * 10**9 + rounded.nanosec != ns
+    # off the grid (half a step) or before the anchor: no exact stamp
+    assert t0_ns_on_grid(plan.t0 + 0.125, 0.25, plan.t0, t0_ns) is None
+    assert t0_ns_on_grid(plan.t0 - 0.25, 0.25, plan.t0, t0_ns) is None
 
 
 def test_bad_paths_are_rejected():

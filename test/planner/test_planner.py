@@ -93,6 +93,31 @@ def test_tiny_time_limit_falls_back_to_the_previous_plan() -> None:
     assert not check_plan(res.plan, s.radii, s.obstacles, s.arena, s.d_min)
 
 
+def test_a_robot_off_its_previous_plan_makes_the_fallback_hold_everyone_where_they_are() -> None:
+    s = seed_like()
+    planner = MilpPlanner(s)
+    first = planner.plan(0.0, s.starts)
+    assert first.status.is_new_plan
+    planner.settings = dataclasses.replace(planner.settings, time_limit=1e-5, improve_time_limit=1e-5)
+    t = 0.45
+    poses = first.plan.sample(t)
+    dev = planner.settings.fallback_deviation
+    poses[1, 1] += 0.5 * dev  # within the deviation: the previous plan is still kept
+    assert planner.plan(t, poses).status is PlanStatus.FALLBACK
+    t = 0.65
+    poses = first.plan.sample(t)
+    poses[1, 1] += 1.5 * dev  # robot b stuck or pushed: the checked plan no longer describes it
+    res = planner.plan(t, poses)
+    assert res.status is PlanStatus.INFEASIBLE
+    assert "b is" in res.message and "off the previous plan" in res.message
+    assert np.allclose(res.plan.states, poses[:, None, :]) and np.all(res.plan.inputs == 0)
+    assert res.plan.t0 == t
+    # the next failed replan keeps the robots where they were held, not on the old plan
+    again = planner.plan(t + 0.1, poses)
+    assert again.status is PlanStatus.FALLBACK
+    assert np.allclose(again.plan.states, poses[:, None, :])
+
+
 def test_a_robot_pushed_inside_the_margin_still_gets_a_plan_that_does_not_get_closer() -> None:
     s = seed_like()
     # robot a 4 mm from the obstacle's top face (body clearance 0.08 m would need 0.68)

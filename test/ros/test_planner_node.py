@@ -105,10 +105,18 @@ def test_planner_node_waits_plans_with_pose_stamps_and_holds_for_a_stale_robot(p
         assert seen <= {"optimal", "feasible_within_limit", "fallback", "infeasible"}, seen
         assert st.solve_ms["count"] >= 3 and st.solve_ms["median"] > 0
         sent = set(feed.stamps)
+        dt_ns = round(scen.planner.milp.dt * 1e9)
         for rid in scen.ids:
+            firsts = [stamp_to_ns(m.header.stamp) for _, m in list(plans[rid])]
+            # a new plan starts at the stamp of the pose it was made from; a fallback (the previous plan
+            # trimmed by whole steps) keeps that plan's stamps exactly
+            assert any(t0 in sent for t0 in firsts), "no plan t0 is the stamp of a pose it was made from"
+            for t0 in firsts:
+                assert any(t0 >= s and (t0 - s) % dt_ns == 0 for s in sent), (
+                    f"plan t0 {t0} is off every pose grid"
+                )
             msg = plans[rid][-1][1]
             t0 = stamp_to_ns(msg.header.stamp)
-            assert t0 in sent, "plan t0 is not the stamp of a pose it was made from"
             assert stamp_to_ns(msg.poses[0].header.stamp) == t0
             times, states, _ = path_to_arrays(msg)
             dt, horizon = scen.planner.milp.dt, scen.planner.milp.horizon

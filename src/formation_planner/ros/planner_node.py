@@ -51,6 +51,7 @@ from formation_msgs_py.convert import (
     pose_from_msg,
     stamp_to_ns,
     string_msg,
+    t0_ns_on_grid,
 )
 from formation_msgs_py.qos import profile
 from formation_msgs_py.runtime import declare_settings
@@ -109,6 +110,7 @@ class PlannerNode(Node):
         self.supervisor = Supervisor(scen, s, self.planner.kind.value, self.planner.dt, horizon)
         self._lock = threading.Lock()
         self._stop = threading.Event()
+        self._grid: tuple[float, int] | None = None  # (t0 s, t0 ns) of the last exactly stamped plan
         self._plan_pubs = {
             rid: self.create_publisher(Path, names.relative(names.plan_topic(rid)), profile(names.PLAN_QOS))
             for rid in scen.ids
@@ -221,6 +223,13 @@ class PlannerNode(Node):
             self._markers_pub.publish(markers_to_msg(specs, int(now * 1e9)))
 
     def _publish_plan(self, plan: Any, t0_ns: int | None = None) -> None:
+        """Publish one Path per robot; ``t0_ns`` is the exact first stamp (the pose stamp a new plan was
+        made from). Without it a plan on the grid of the last exactly stamped one (a fallback: that plan
+        trimmed) is stamped from that grid, so its pose stamps equal the ones already sent."""
+        if t0_ns is None and self._grid is not None:
+            t0_ns = t0_ns_on_grid(plan.t0, plan.dt, *self._grid)
+        if t0_ns is not None:
+            self._grid = (plan.t0, t0_ns)
         for rid, path in plan_to_paths(plan, t0_ns=t0_ns).items():
             self._plan_pubs[rid].publish(path)
 
