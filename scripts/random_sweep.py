@@ -1,13 +1,19 @@
 #!/usr/bin/env python3
 """Closed-loop runs of both planners on random scenarios that no test or benchmark has seen.
 
-    python scripts/random_sweep.py [--seed 1] [--scenarios 12] [--planners milp,ccilq] [--json FILE]
+    python scripts/random_sweep.py [--seed 1] [--scenarios 12] [--planners milp,ccilq]
+                                   [--layout columns|scattered] [--json FILE]
 
-Each scenario draws: an arena of 5-7 m x 2.4-3.6 m; 2-5 robots starting in a column at the right
-edge, facing -x; 0-4 obstacles (random convex polygons of 3-6 vertices, or rotated boxes) between the
-start and goal columns; goals at random heights at the left edge, or a named formation (line,
-column, triangle, diamond, square, V) for 3 or more robots; v_max 0.2-0.35 m/s. Draws that the
-scenario model rejects (a start or goal inside an obstacle, robots closer than d_min) are skipped.
+With ``--layout columns`` (the default) each scenario draws: an arena of 5-7 m x 2.4-3.6 m; 2-5
+robots starting in a column at the right edge, facing -x; 0-4 obstacles (random convex polygons of
+3-6 vertices, or rotated boxes) between the start and goal columns; goals at random heights at the
+left edge, or a named formation (line, column, triangle, diamond, square, V) for 3 or more robots;
+v_max 0.2-0.35 m/s. Draws that the scenario model rejects (a start or goal inside an obstacle, robots
+closer than d_min) are skipped.
+With ``--layout scattered`` the starts (with random headings) and the goals are drawn anywhere in the
+arena, clear of the obstacles by 0.15 m and of each other by 0.35 m, so robots cross, swap and start
+facing away from their goals; obstacles are anywhere too; robot radii are 0.06-0.10 m and ``d_min``
+is 1.1-1.6 times two of the largest.
 Every scenario runs with each planner through :func:`formation_planner.bench.run_case`; one line per
 run (reached, collisions, replan times, clearances, statuses) and, with ``--json``, the cases and the
 scenario data. Exit status 1 when any run did not reach its goals or collided.
@@ -83,11 +89,69 @@ def random_scenario(rng: np.random.Generator, name: str) -> dict[str, Any]:
     }
 
 
+def _clear_point(
+    rng: np.random.Generator, W: float, H: float, obstacles: list[dict[str, Any]], taken: list[list[float]]
+) -> list[float] | None:
+    """A point 0.3 m inside the arena, 0.15 m clear of every obstacle and 0.35 m from ``taken``."""
+    from formation_planner.geometry import ConvexPolygon, signed_distance
+
+    polys = []
+    for o in obstacles:
+        try:
+            polys.append(ConvexPolygon.from_vertices(o["vertices"]))
+        except ValueError:
+            return None
+    for _ in range(200):
+        p = [float(rng.uniform(-W + 0.3, W - 0.3)), float(rng.uniform(-H + 0.3, H - 0.3))]
+        if any(math.dist(p, q) < 0.35 for q in taken):
+            continue
+        pt = np.array([p])
+        if all(signed_distance(pt, poly)[0] > 0.10 + 0.15 for poly in polys):
+            return p
+    return None
+
+
+def scattered_scenario(rng: np.random.Generator, name: str) -> dict[str, Any] | None:
+    """Starts, headings, goals and obstacles anywhere (None when the draw leaves no room)."""
+    W, H = rng.uniform(2.0, 3.5), rng.uniform(1.2, 1.8)
+    n, m = int(rng.integers(2, 6)), int(rng.integers(0, 5))
+    obstacles = [
+        {"vertices": random_polygon(rng, rng.uniform(-W + 0.8, W - 0.8), rng.uniform(-H + 0.5, H - 0.5))}
+        for _ in range(m)
+    ]
+    starts: list[list[float]] = []
+    goals: list[list[float]] = []
+    for _ in range(n):
+        a, b = _clear_point(rng, W, H, obstacles, starts), _clear_point(rng, W, H, obstacles, goals)
+        if a is None or b is None:
+            return None
+        starts.append(a)
+        goals.append(b)
+    radii = [round(float(rng.uniform(0.06, 0.10)), 3) for _ in range(n)]
+    robots = [
+        {"id": f"r{j}", "radius": rad, "start": [*a, float(rng.uniform(-math.pi, math.pi))], "goal": b}
+        for j, (a, b, rad) in enumerate(zip(starts, goals, radii, strict=True))
+    ]
+    d_min = round(2 * max(radii) * float(rng.uniform(1.1, 1.6)), 3)
+    return {
+        "name": name,
+        "arena": {"x": [-W, W], "y": [-H, H]},
+        "robots": robots,
+        "obstacles": obstacles,
+        "formation": {"leader": "r0"},
+        "weights": {"goal": 0.35, "smooth": 0.45, "ref": 0.1, "leader": 0.1},
+        "limits": {"v_max": rng.uniform(0.2, 0.35), "omega_max": 2.0},
+        "d_min": d_min,
+        "sim": {"t_max": 90.0},
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="random_sweep", description=__doc__.splitlines()[0])
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--scenarios", type=int, default=12)
     p.add_argument("--planners", default="milp,ccilq", help="comma-separated planner kinds")
+    p.add_argument("--layout", choices=("columns", "scattered"), default="columns")
     p.add_argument("--json", default=None, help="write the cases and scenario data here")
     args = p.parse_args(argv)
     rng = np.random.default_rng(args.seed)
@@ -95,8 +159,12 @@ def main(argv: list[str] | None = None) -> int:
     out: list[dict[str, Any]] = []
     failures = made = draws = 0
     while made < args.scenarios and draws < 50 * args.scenarios:
-        data = random_scenario(rng, f"rand_{args.seed}_{draws}")
+        name = f"rand_{args.seed}_{draws}" if args.layout == "columns" else f"scat_{args.seed}_{draws}"
+        drawn = random_scenario(rng, name) if args.layout == "columns" else scattered_scenario(rng, name)
         draws += 1
+        if drawn is None:
+            continue
+        data = drawn
         try:
             scen = scenario_from_dict(data)
         except ScenarioError:

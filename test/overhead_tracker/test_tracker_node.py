@@ -22,6 +22,7 @@ import pytest
 import yaml
 from tracker_testlib import VENV_BIN, Setup
 
+from formation_planner.ros.demo import die_with_parent
 from overhead_tracker.render import SceneRenderer
 
 pytestmark = pytest.mark.ros
@@ -75,7 +76,12 @@ class NodeProcess:
             f"__ns:={namespace}",
         ]
         self.proc = subprocess.Popen(
-            cmd, env=env, stdout=self._log_fh, stderr=subprocess.STDOUT, start_new_session=True
+            cmd,
+            env=env,
+            stdout=self._log_fh,
+            stderr=subprocess.STDOUT,
+            start_new_session=True,
+            preexec_fn=die_with_parent,  # a killed test run leaves no node behind
         )
 
     def stop(self) -> int | None:

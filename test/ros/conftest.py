@@ -23,6 +23,8 @@ from typing import Any
 
 import pytest
 
+from formation_planner.ros.demo import die_with_parent
+
 REPO = Path(__file__).resolve().parents[2]
 BIN = Path(sys.executable).parent
 SEED4 = REPO / "config" / "scenarios" / "seed_4.yaml"
@@ -75,6 +77,7 @@ class Procs:
             env=ros_env(**env),
             cwd=REPO,
             start_new_session=True,
+            preexec_fn=die_with_parent,  # a killed test run leaves no node behind
         )
         self.procs[name] = p
         self._logs[name] = log

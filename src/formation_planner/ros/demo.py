@@ -62,7 +62,11 @@ STOP_GRACE_S = 5.0
 GOAL_TOLERANCE_M = 0.03
 
 
-def _die_with_parent() -> None:  # runs in the child between fork and exec (Linux): SIGTERM if we die
+def die_with_parent() -> None:
+    """``preexec_fn`` for a child process (Linux): it gets SIGTERM when its parent dies, so a killed
+    launcher (or test runner) never leaves node processes running. A no-op elsewhere."""
+    if not sys.platform.startswith("linux"):
+        return
     with contextlib.suppress(Exception):
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
 
@@ -93,7 +97,7 @@ class Launcher:
             stdin=subprocess.DEVNULL,
             env=self.env,
             start_new_session=True,
-            preexec_fn=_die_with_parent if sys.platform.startswith("linux") else None,
+            preexec_fn=die_with_parent,
         )
         c = Child(name, cmd, proc, log)
         self.children.append(c)
