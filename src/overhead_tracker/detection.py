@@ -106,6 +106,8 @@ def _parameters(s: DetectorSettings, min_perimeter_rate: float) -> cv2.aruco.Det
         p.relativeCornerRefinmentWinSize = s.relative_corner_refinement_win
     p.cornerRefinementMaxIterations = s.corner_refinement_max_iterations
     p.cornerRefinementMinAccuracy = s.corner_refinement_min_accuracy_px
+    p.perspectiveRemovePixelPerCell = s.perspective_remove_pixel_per_cell
+    p.perspectiveRemoveIgnoredMarginPerCell = s.perspective_remove_ignored_margin_per_cell
     return p
 
 

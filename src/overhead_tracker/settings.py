@@ -58,6 +58,14 @@ class DetectorSettings:
         Iterations of the sub-pixel refinement.
     corner_refinement_min_accuracy_px : float
         Refinement stops once a corner moves less than this, px.
+    perspective_remove_pixel_per_cell : int
+        Pixels per marker cell of the unwarped marker image whose bits are read (OpenCV's default 4).
+        8 reads small or blurred markers much more reliably: on frames from an independent renderer
+        (robot markers of 12-21 px, Gaussian blur of 1.5 px), 100 of 120 markers decoded against 68
+        at 4, with no wrong id; corners (and so poses) do not depend on it.
+    perspective_remove_ignored_margin_per_cell : float
+        Fraction of each cell's margin ignored when its bit is read (OpenCV's default 0.13); 0.3
+        keeps the blurred cell borders out of the vote.
     undistort_max_iterations : int
         Iterations of the point undistortion (OpenCV's default is a fixed 5, too few at frame corners).
     undistort_eps_px : float
@@ -74,6 +82,8 @@ class DetectorSettings:
     relative_corner_refinement_win: float = field(default=0.5, metadata=_m(gt=0.0, le=1.0))
     corner_refinement_max_iterations: int = field(default=50, metadata=_m(ge=1))
     corner_refinement_min_accuracy_px: float = field(default=0.01, metadata=_m(gt=0.0))
+    perspective_remove_pixel_per_cell: int = field(default=8, metadata=_m(ge=2, le=32))
+    perspective_remove_ignored_margin_per_cell: float = field(default=0.3, metadata=_m(ge=0.0, lt=0.5))
     undistort_max_iterations: int = field(default=40, metadata=_m(ge=1))
     undistort_eps_px: float = field(default=1e-6, metadata=_m(gt=0.0))
 

@@ -220,6 +220,25 @@ def test_settings_are_validated(tmp_path: Path) -> None:
         DetectorSettings(min_marker_perimeter_rate=0.0)
 
 
+def test_decoding_settings_reach_the_opencv_detector(tmp_path: Path) -> None:
+    from overhead_tracker.detection import _parameters
+
+    d = DetectorSettings()
+    p = _parameters(d, d.min_marker_perimeter_rate)
+    assert p.perspectiveRemovePixelPerCell == 8  # not OpenCV's 4: small and blurred markers decode
+    assert p.perspectiveRemoveIgnoredMarginPerCell == pytest.approx(0.3)
+    f = tmp_path / "s.yaml"
+    f.write_text(
+        "detector: {perspective_remove_pixel_per_cell: 4, perspective_remove_ignored_margin_per_cell: 0.13}\n"
+    )
+    s = load_settings(f).detector
+    p = _parameters(s, s.min_marker_perimeter_rate)
+    assert (p.perspectiveRemovePixelPerCell, round(p.perspectiveRemoveIgnoredMarginPerCell, 6)) == (4, 0.13)
+    f.write_text("detector: {perspective_remove_ignored_margin_per_cell: 0.5}\n")
+    with pytest.raises(ConfigError, match="perspective_remove_ignored_margin_per_cell"):
+        load_settings(f)
+
+
 def test_live_parameters_are_validated() -> None:
     LiveConfig().validate()
     with pytest.raises(ConfigError, match="source must be one of"):
