@@ -33,7 +33,7 @@ from .geometry import regular_polygon_normals
 from .guide import Router, sample_path
 from .milp import MilpProblem, SolveStatus, solve_milp
 from .plan import Plan, PlanResult, PlanStatus
-from .safety import check_plan
+from .safety import check_plan, tracking_shortfall
 from .scenario import Formation, Scenario
 from .settings import MilpSettings, PlannerKind
 
@@ -195,28 +195,40 @@ class GuidedPlannerBase:
     def fallback(
         self, t: float, x0: FloatArray, dt: float, N: int, t_start: float, why: str, stats: dict[str, float]
     ) -> PlanResult:
-        """The previous plan trimmed to ``t`` (FALLBACK) or, without one or when a measured position
-        ``x0`` is more than ``fallback_deviation`` from where that plan puts the robot at ``t``, hold
-        in place (INFEASIBLE)."""
+        """The previous plan trimmed to ``t`` (FALLBACK) or, hold in place (INFEASIBLE): without a
+        previous plan, when a measured position ``x0`` is more than ``fallback_deviation`` from where
+        that plan puts the robot at ``t``, or when the plan's clearances less the robots' offsets from
+        it fall short (:func:`~formation_planner.safety.tracking_shortfall`): a robot 7 mm off a plan
+        that passes 5 mm outside ``d_min`` would break ``d_min`` if its tracking error persisted."""
         prev = self.last_plan
-        if prev is not None and prev.ids == self.scenario.ids:
-            off = np.linalg.norm(np.asarray(x0)[:, :2] - prev.sample(t)[:, :2], axis=1)
-            if float(off.max()) <= self.fallback_deviation:
-                plan = prev.trimmed(t)
-                self.last_plan = plan
-                return PlanResult(
-                    PlanStatus.FALLBACK,
-                    plan,
-                    time.perf_counter() - t_start,
-                    f"fallback to the previous plan: {why}",
-                    None,
-                    stats,
-                )
+        scen = self.scenario
+        if prev is not None and prev.ids == scen.ids:
+            xy = np.asarray(x0)[:, :2]
+            off = np.linalg.norm(xy - prev.sample(t)[:, :2], axis=1)
             r = int(off.argmax())
-            why = (
-                f"{why}; {self.scenario.ids[r]} is {off[r]:.3f} m off the previous plan "
-                f"(fallback_deviation {self.fallback_deviation} m)"
-            )
+            if float(off.max()) > self.fallback_deviation:
+                why = (
+                    f"{why}; {scen.ids[r]} is {off[r]:.3f} m off the previous plan "
+                    f"(fallback_deviation {self.fallback_deviation} m)"
+                )
+            else:
+                plan = prev.trimmed(t)
+                short = tracking_shortfall(plan, off, xy, scen.radii, scen.obstacles, scen.arena, scen.d_min)
+                if not short:
+                    self.last_plan = plan
+                    return PlanResult(
+                        PlanStatus.FALLBACK,
+                        plan,
+                        time.perf_counter() - t_start,
+                        f"fallback to the previous plan: {why}",
+                        None,
+                        stats,
+                    )
+                who = ", ".join(scen.ids[k] for k in short[0].robots)
+                why = (
+                    f"{why}; the previous plan's clearance does not cover how far {who} are off it "
+                    f"({short[0].kind} at step {short[0].step}, short by {short[0].amount * 1e3:.1f} mm)"
+                )
         plan = Plan.at_rest(self.scenario.ids, t, dt, N, x0)
         if prev is not None:
             self.last_plan = plan  # what the robots now do: the next fallback keeps them there

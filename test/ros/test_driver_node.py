@@ -126,7 +126,8 @@ def test_driver_script_with_defaults_follows_stops_on_pose_loss_and_on_sigterm(p
     procs.send_signal("driver", signal.SIGTERM)
     assert procs.procs["driver"].wait(timeout=10.0) == 0
     wait_until(lambda: robot.statuses()[-1]["reason"] == "shutdown", 3.0, "the shutdown status")
-    assert robot.last_v() == 0.0
+    # the last zero command and the shutdown status travel on different topics: either may come first
+    wait_until(lambda: robot.last_v() == 0.0, 3.0, "the last zero command")
     assert "zero velocity commanded" in procs.log("driver")
 
 
