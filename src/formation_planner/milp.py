@@ -1123,6 +1123,7 @@ def solve_milp(
     time_limit: float,
     improve: Improve | str = Improve.LOCAL,
     improve_time_limit: float | None = None,
+    improve_deadline: float | None = None,
     warm_start: bool = True,
     prune: bool = True,
     threads: int = 1,
@@ -1145,6 +1146,9 @@ def solve_milp(
         warm-start answer as incumbent; ``none``: the warm-start LP only.
     improve_time_limit : float, optional
         Limit of the improvement phase alone, s (within ``time_limit``).
+    improve_deadline : float, optional
+        ``time.perf_counter()`` value at which the improvement stops in any case (the caller's whole
+        replan budget for it): when the build and the LP took long, the improvement gets less time.
     warm_start : bool
         Solve the LP with every disjunction fixed to the nominal's best face first (repairing it with
         elastic slacks when infeasible). Without it the MILP goes straight to HiGHS branch-and-cut
@@ -1264,6 +1268,8 @@ def solve_milp(
             )
     t_imp = time.perf_counter()
     imp_deadline = deadline if improve_time_limit is None else min(deadline, t_imp + improve_time_limit)
+    if improve_deadline is not None:
+        imp_deadline = min(imp_deadline, improve_deadline)
     if search is not None and incumbent is not None and improve is not Improve.HIGHS:
         proved = nz == 0
         if improve is Improve.LOCAL and nz:

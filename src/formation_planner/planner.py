@@ -422,6 +422,7 @@ class MilpPlanner(GuidedPlannerBase):
                 time_limit=remaining,
                 improve=s.improve,
                 improve_time_limit=s.improve_time_limit,
+                improve_deadline=t_start + s.improve_by,
                 warm_start=s.warm_start,
                 prune=s.prune,
                 threads=s.threads,

@@ -106,6 +106,11 @@ class MilpSettings:
         hot-started LP re-solves), ``highs`` (HiGHS branch-and-cut) or ``none``.
     improve_time_limit : float
         Time the improvement may take, s (within ``time_limit``).
+    improve_by : float
+        The improvement stops once the replan has taken this long, s (whatever ``improve_time_limit``
+        leaves): on a slow replan (a loaded machine, a large LP) it yields its time, which keeps the
+        tail of the replan times down. The local search changes the executed paths very little (seed_4
+        and the 4 x 3 grid: the same arrival times and path lengths to the centimetre without it).
     improve_max_solves : int
         LP solves the local search may make per replan; with it, replans are repeatable run to run
         unless the time limit binds first.
@@ -145,6 +150,7 @@ class MilpSettings:
     ref_speed_fraction: float = _f(0.9, gt=0.0, le=1.0)
     improve: str = field(default="local", metadata={"choices": ("local", "highs", "none")})
     improve_time_limit: float = _f(0.025, gt=0.0)
+    improve_by: float = _f(0.03, gt=0.0)
     improve_max_solves: int = field(default=5, metadata={"ge": 0, "le": 1000})
     warm_start: bool = True
     prune: bool = True
