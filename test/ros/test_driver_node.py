@@ -64,6 +64,9 @@ class FakeRobot:
                 self.pose_pub.publish(pose_to_msg(self.x, 0.0, 0.0, t=self.last_pose_stamp))
             time.sleep(1 / 30)
 
+    def matched(self) -> bool:
+        return self.pose_pub.get_subscription_count() > 0 and self.plan_pub.get_subscription_count() > 0
+
     @staticmethod
     def _vw(m: Any) -> tuple[float, float]:
         tw = m.twist if hasattr(m, "twist") else m
@@ -108,6 +111,8 @@ def test_driver_script_with_defaults_follows_stops_on_pose_loss_and_on_sigterm(p
     robot = FakeRobot(probe, "tbot")
     wait_until(lambda: robot.status, 20.0, "the driver's first status")
     assert robot.statuses()[-1]["reason"] == "no_pose"
+    # its status reaching us does not mean it has discovered our pose and plan publishers yet
+    wait_until(robot.matched, 10.0, "the driver's pose and plan subscriptions")
     t = time.monotonic()
     robot.run(2.0)
     assert robot.moved_since(t + 1.0), "the driver does not follow a 0.2 m/s plan"
@@ -155,6 +160,7 @@ def test_driver_node_in_process_drives_its_backend_and_stops_it_on_shutdown(prob
     probe.add(node)
     assert node.settings.control_rate_hz == 25.0 and node.settings.timeouts.plan_timeout_s == 1.0
     robot = FakeRobot(probe, "sbot", TwistStamped)
+    wait_until(robot.matched, 10.0, "the driver's pose and plan subscriptions")
     t = time.monotonic()
     robot.run(1.5)
     assert robot.moved_since(t)
@@ -181,6 +187,7 @@ def test_driver_script_stops_when_its_plan_ages(procs: Procs, probe: Probe):
     )  # fmt: skip
     robot = FakeRobot(probe, "sbot2", TwistStamped)
     wait_until(lambda: robot.status, 20.0, "the driver's first status")
+    wait_until(robot.matched, 10.0, "the driver's pose and plan subscriptions")
     t = time.monotonic()
     robot.run(1.5)
     assert robot.moved_since(t)
