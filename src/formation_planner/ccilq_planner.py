@@ -90,7 +90,7 @@ class CcilqPlanner(GuidedPlannerBase):
     def __init__(self, scenario: Scenario, settings: CcilqSettings | None = None) -> None:
         self.settings = settings or scenario.planner.ccilq
         s = self.settings
-        super().__init__(scenario, s.safety_margin + s.guide_margin, fallback_deviation=s.fallback_deviation)
+        super().__init__(scenario, s.safety_margin + s.guide_margin)
         self._warm: CcilqWarmStart | None = None
         self._nominal: tuple[float, FloatArray] | None = None  # (t0, inputs (R, N, 2)) of the last solution
         self._rank: FloatArray | None = None

@@ -19,7 +19,6 @@ planner's geometry.
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from typing import Protocol
@@ -33,7 +32,7 @@ from .geometry import regular_polygon_normals
 from .guide import Router, sample_path
 from .milp import MilpProblem, SolveStatus, solve_milp
 from .plan import Plan, PlanResult, PlanStatus
-from .safety import check_plan, tracking_shortfall
+from .safety import check_plan
 from .scenario import Formation, Scenario
 from .settings import MilpSettings, PlannerKind
 
@@ -98,16 +97,9 @@ class GuidedPlannerBase:
 
     kind: PlannerKind
 
-    def __init__(
-        self,
-        scenario: Scenario,
-        margin: float,
-        bevel_angle: float | None = None,
-        fallback_deviation: float = math.inf,
-    ) -> None:
+    def __init__(self, scenario: Scenario, margin: float, bevel_angle: float | None = None) -> None:
         self.scenario = scenario
         self.margin = float(margin)
-        self.fallback_deviation = float(fallback_deviation)  # m
         self.bevel_angle = bevel_angle
         self._routers: dict[float, Router] = {}
         self.last_plan: Plan | None = None
@@ -195,43 +187,19 @@ class GuidedPlannerBase:
     def fallback(
         self, t: float, x0: FloatArray, dt: float, N: int, t_start: float, why: str, stats: dict[str, float]
     ) -> PlanResult:
-        """The previous plan trimmed to ``t`` (FALLBACK) or, hold in place (INFEASIBLE): without a
-        previous plan, when a measured position ``x0`` is more than ``fallback_deviation`` from where
-        that plan puts the robot at ``t``, or when the plan's clearances less the robots' offsets from
-        it fall short (:func:`~formation_planner.safety.tracking_shortfall`): a robot 7 mm off a plan
-        that passes 5 mm outside ``d_min`` would break ``d_min`` if its tracking error persisted."""
-        prev = self.last_plan
-        scen = self.scenario
-        if prev is not None and prev.ids == scen.ids:
-            xy = np.asarray(x0)[:, :2]
-            off = np.linalg.norm(xy - prev.sample(t)[:, :2], axis=1)
-            r = int(off.argmax())
-            if float(off.max()) > self.fallback_deviation:
-                why = (
-                    f"{why}; {scen.ids[r]} is {off[r]:.3f} m off the previous plan "
-                    f"(fallback_deviation {self.fallback_deviation} m)"
-                )
-            else:
-                plan = prev.trimmed(t)
-                short = tracking_shortfall(plan, off, xy, scen.radii, scen.obstacles, scen.arena, scen.d_min)
-                if not short:
-                    self.last_plan = plan
-                    return PlanResult(
-                        PlanStatus.FALLBACK,
-                        plan,
-                        time.perf_counter() - t_start,
-                        f"fallback to the previous plan: {why}",
-                        None,
-                        stats,
-                    )
-                who = ", ".join(scen.ids[k] for k in short[0].robots)
-                why = (
-                    f"{why}; the previous plan's clearance does not cover how far {who} are off it "
-                    f"({short[0].kind} at step {short[0].step}, short by {short[0].amount * 1e3:.1f} mm)"
-                )
+        """The previous plan trimmed to ``t`` (FALLBACK) or, without one, hold in place (INFEASIBLE)."""
+        if self.last_plan is not None and self.last_plan.ids == self.scenario.ids:
+            plan = self.last_plan.trimmed(t)
+            self.last_plan = plan
+            return PlanResult(
+                PlanStatus.FALLBACK,
+                plan,
+                time.perf_counter() - t_start,
+                f"fallback to the previous plan: {why}",
+                None,
+                stats,
+            )
         plan = Plan.at_rest(self.scenario.ids, t, dt, N, x0)
-        if prev is not None:
-            self.last_plan = plan  # what the robots now do: the next fallback keeps them there
         return PlanResult(
             PlanStatus.INFEASIBLE,
             plan,
@@ -269,9 +237,7 @@ class MilpPlanner(GuidedPlannerBase):
 
     def __init__(self, scenario: Scenario, settings: MilpSettings | None = None) -> None:
         self.settings = settings or scenario.planner.milp
-        super().__init__(
-            scenario, self.settings.safety_margin, self.settings.bevel_angle, self.settings.fallback_deviation
-        )
+        super().__init__(scenario, self.settings.safety_margin, self.settings.bevel_angle)
         s = self.settings
         self._sep = regular_polygon_normals(s.separation_faces)
         # Each obstacle's constraint faces: its own plus corner bevels, with the raw support values.

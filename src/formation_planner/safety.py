@@ -143,55 +143,6 @@ def check_plan(
     return out
 
 
-def tracking_shortfall(
-    plan: Plan,
-    offsets: FloatArray,
-    actual: FloatArray,
-    radii: Sequence[float] | FloatArray,
-    obstacles: Sequence[ConvexPolygon],
-    arena: Arena,
-    d_min: float,
-    tol: float = 5e-4,
-) -> list[Violation]:
-    """Where a plan's clearances would not cover robots that are ``offsets`` off it.
-
-    A plan kept as a fallback was verified for robots on it, but the robots are where they are:
-    ``offsets`` (R,) from the plan's position now (m), and a tracking error does not go away at once.
-    This lists every segment whose clearance, less the offsets of the robots involved, falls short of
-    the body clearance (``d_min`` for a pair), or of the clearance they have now (``actual`` (R, 2),
-    m) when that is less, by more than ``tol`` (m). Empty: the plan covers the offsets.
-    """
-    P = plan.states[:, :, :2]
-    R = P.shape[0]
-    off = np.asarray(offsets, dtype=float)
-    act = np.asarray(actual, dtype=float)
-    rad = np.asarray(radii, dtype=float)
-    out: list[Violation] = []
-    for r in range(R):
-        A, B = P[r, :-1], P[r, 1:]
-        for poly in obstacles:
-            need = min(0.0, float(signed_distance(act[r : r + 1], poly)[0]) - rad[r]) - tol
-            d = segments_polygon_distance(A, B, poly) - rad[r] - off[r]
-            for k in np.flatnonzero(d < need)[:1]:
-                out.append(Violation("obstacle", (r,), int(k), float(need - d[k])))
-    lo = np.array([arena.x_min, arena.y_min])
-    hi = np.array([arena.x_max, arena.y_max])
-    inside = np.minimum(P - lo, hi - P).min(axis=2) - rad[:, None] - off[:, None]  # (R, N+1)
-    now_in = np.minimum(act - lo, hi - act).min(axis=1) - rad
-    for r in range(R):
-        need = min(0.0, float(now_in[r])) - tol
-        for k in np.flatnonzero(inside[r] < need)[:1]:
-            out.append(Violation("arena", (r,), int(k), float(need - inside[r, k])))
-    for i in range(R):
-        for j in range(i + 1, R):
-            rel = P[i] - P[j]
-            d = segments_origin_distance(rel[:-1], rel[1:]) - off[i] - off[j]
-            need = min(d_min, float(np.linalg.norm(act[i] - act[j]))) - tol
-            for k in np.flatnonzero(d < need)[:1]:
-                out.append(Violation("separation", (i, j), int(k), float(need - d[k])))
-    return out
-
-
 @dataclass(frozen=True)
 class TrajectoryFigures:
     """Safety figures of recorded trajectories (linear between samples)."""

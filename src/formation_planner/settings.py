@@ -63,11 +63,6 @@ class MilpSettings:
     arrival_switch : float
         ... and so does a robot whose replayed plan ends farther than this from its goal while the
         rollout gets at least twice as close, m (a robot at rest near its goal, facing away).
-    fallback_deviation : float
-        When a replan has no verified answer, the previous plan is kept only if every measured
-        position is within this of where that plan puts the robot now, m; otherwise every robot
-        holds where it is (a robot pushed, stuck or slipping is no longer on the plan that was
-        checked collision-free).
     trust_region : float
         Half-width of the box around the nominal (previous) plan in which each planned position must
         stay, m. It gives tight big-M values and lets pruning drop disjunctions that cannot matter.
@@ -134,7 +129,6 @@ class MilpSettings:
     goal_margin_release: float = _f(0.3, ge=0.0)
     nominal_switch: float = _f(0.3, ge=0.0)
     arrival_switch: float = _f(0.01, ge=0.0)
-    fallback_deviation: float = _f(0.1, gt=0.0)
     trust_region: float = _f(0.5, gt=0.0)
     trust_growth: float = _f(2.0, ge=1.0)
     trust_attempts: int = field(default=2, metadata={"ge": 1, "le": 10})
@@ -243,11 +237,6 @@ class CcilqSettings:
     arrival_switch : float
         ... and so does a robot whose replayed plan ends farther than this from its goal while the
         rollout gets at least twice as close, m.
-    fallback_deviation : float
-        When a replan has no verified answer, the previous plan is kept only if every measured
-        position is within this of where that plan puts the robot now, m; otherwise every robot
-        holds where it is (a robot pushed, stuck or slipping is no longer on the plan that was
-        checked collision-free).
     ref_speed_fraction : float
         Speed of the reference trajectory (seed C3) as a fraction of ``v_max``.
     heading_trust : float
@@ -328,7 +317,6 @@ class CcilqSettings:
     goal_margin_release: float = _f(0.3, ge=0.0)
     nominal_switch: float = _f(0.3, ge=0.0)
     arrival_switch: float = _f(0.01, ge=0.0)
-    fallback_deviation: float = _f(0.1, gt=0.0)
     ref_speed_fraction: float = _f(0.9, gt=0.0, le=1.0)
     heading_trust: float = _f(0.3, gt=0.0, le=3.2)
     position_trust: float = _f(0.3, gt=0.0)

@@ -11,7 +11,6 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from formation_planner.dynamics import rollout
 from formation_planner.exceptions import ProblemDefinitionError, ScenarioError
 from formation_planner.plan import Plan, PlanStatus
 from formation_planner.planner import MilpPlanner, make_planner, stuck_robots
@@ -92,31 +91,6 @@ def test_tiny_time_limit_falls_back_to_the_previous_plan() -> None:
     assert np.allclose(res.plan.states[:, : first.plan.horizon + 1 - k], first.plan.states[:, k:])
     assert np.allclose(res.plan.states[:, -1], first.plan.states[:, -1])  # ends at rest where it ended
     assert not check_plan(res.plan, s.radii, s.obstacles, s.arena, s.d_min)
-
-
-def test_a_robot_off_its_previous_plan_makes_the_fallback_hold_everyone_where_they_are() -> None:
-    s = seed_like()
-    planner = MilpPlanner(s)
-    first = planner.plan(0.0, s.starts)
-    assert first.status.is_new_plan
-    planner.settings = dataclasses.replace(planner.settings, time_limit=1e-5, improve_time_limit=1e-5)
-    t = 0.45
-    poses = first.plan.sample(t)
-    dev = planner.settings.fallback_deviation
-    poses[1, 1] += 0.5 * dev  # within the deviation: the previous plan is still kept
-    assert planner.plan(t, poses).status is PlanStatus.FALLBACK
-    t = 0.65
-    poses = first.plan.sample(t)
-    poses[1, 1] += 1.5 * dev  # robot b stuck or pushed: the checked plan no longer describes it
-    res = planner.plan(t, poses)
-    assert res.status is PlanStatus.INFEASIBLE
-    assert "b is" in res.message and "off the previous plan" in res.message
-    assert np.allclose(res.plan.states, poses[:, None, :]) and np.all(res.plan.inputs == 0)
-    assert res.plan.t0 == t
-    # the next failed replan keeps the robots where they were held, not on the old plan
-    again = planner.plan(t + 0.1, poses)
-    assert again.status is PlanStatus.FALLBACK
-    assert np.allclose(again.plan.states, poses[:, None, :])
 
 
 def test_a_robot_pushed_inside_the_margin_still_gets_a_plan_that_does_not_get_closer() -> None:
@@ -264,40 +238,3 @@ def test_goals_closer_than_the_margins_allow_are_still_reached(kind: str) -> Non
     assert res.reached, res.final_errors
     assert res.figures.min_robot_distance_m >= 0.2 - 1e-3
     assert res.figures.collisions == 0
-
-
-def converging_pair() -> tuple[Scenario, Plan]:
-    """a drives down to 0.205 m from b (5 mm over d_min) along a plan of 10 steps, no obstacle near."""
-    s = seed_like()
-    x0 = np.array([[-2.0, 0.6, -math.pi / 2], [-2.0, 0.0, 0.0]])
-    u = np.zeros((2, 10, 2))
-    u[0, :, 0] = (0.6 - 0.205) / 2.0
-    return s, Plan(s.ids, 0.0, 0.2, rollout(x0, u, 0.2), u)
-
-
-def test_tracking_shortfall_names_the_pair_whose_margin_the_offsets_eat() -> None:
-    from formation_planner.safety import tracking_shortfall
-
-    s, plan = converging_pair()
-    assert np.linalg.norm(plan.states[0, -1, :2] - plan.states[1, -1, :2]) == pytest.approx(0.205)
-    xy = plan.states[:, 0, :2]
-    args = (xy, s.radii, s.obstacles, s.arena, s.d_min)
-    assert tracking_shortfall(plan, np.zeros(2), *args) == []
-    assert tracking_shortfall(plan, np.array([0.002, 0.002]), *args) == []  # 4 mm within the 5 mm
-    big = tracking_shortfall(plan, np.array([0.004, 0.003]), *args)
-    assert [(v.kind, v.robots) for v in big] == [("separation", (0, 1))]
-    assert big[0].amount == pytest.approx(0.007 - 0.005 - 5e-4, abs=1e-6)
-
-
-def test_a_fallback_whose_margins_do_not_cover_the_tracking_error_holds_instead() -> None:
-    s, plan = converging_pair()
-    planner = MilpPlanner(s)
-    planner.last_plan = plan
-    poses = plan.sample(0.0)
-    poses[0, 0] += 0.003  # 3 mm off, sideways: the 5 mm margin covers it
-    res = planner.fallback(0.0, poses, 0.2, 10, 0.0, "test", {})
-    assert res.status is PlanStatus.FALLBACK
-    poses[0, 1] -= 0.006  # now 6.7 mm off: more than the 5 mm margin
-    res = planner.fallback(0.0, poses, 0.2, 10, 0.0, "test", {})
-    assert res.status is PlanStatus.INFEASIBLE and "does not cover how far a, b are off it" in res.message
-    assert np.allclose(res.plan.states, poses[:, None, :]) and np.all(res.plan.inputs == 0)
