@@ -90,6 +90,7 @@ class PoseErrors:
         RMS and largest distance on the floor between the known corners and the detected corners'
         viewing rays intersected with the floor, mm.
     per_marker_rms_px : tuple of (marker id, rms px)
+    per_marker_max_px : tuple of (marker id, largest corner error px)
     """
 
     rms_px: float
@@ -97,6 +98,7 @@ class PoseErrors:
     floor_rms_mm: float
     floor_max_mm: float
     per_marker_rms_px: tuple[tuple[int, float], ...]
+    per_marker_max_px: tuple[tuple[int, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -159,12 +161,14 @@ def evaluate_pose(
     except GeometryError:
         d_mm = np.full(len(img), math.inf)
     per = tuple((i, float(np.sqrt(np.mean(d_px[4 * k : 4 * k + 4] ** 2)))) for k, i in enumerate(ids))
+    per_max = tuple((i, float(d_px[4 * k : 4 * k + 4].max())) for k, i in enumerate(ids))
     return PoseErrors(
         rms_px=float(np.sqrt(np.mean(d_px**2))),
         max_px=float(d_px.max()),
         floor_rms_mm=float(np.sqrt(np.mean(d_mm**2))),
         floor_max_mm=float(d_mm.max()),
         per_marker_rms_px=per,
+        per_marker_max_px=per_max,
     )
 
 
@@ -260,10 +264,18 @@ def solve_camera_pose(
     while True:
         pose = _solve(camera, arena, obs)
         errors = evaluate_pose(camera, pose, arena, obs, detector)
-        worst_id, worst = max(errors.per_marker_rms_px, key=lambda p: p[1])
+        # each marker's worst ratio to the two outlier thresholds: a marker with one bad corner (a
+        # dark seam or a missing white border next to it) can keep its RMS under the RMS threshold
+        mx = dict(errors.per_marker_max_px)
+        score = {
+            i: max(rms / settings.outlier_marker_rms_px, mx.get(i, 0.0) / settings.outlier_marker_max_px)
+            for i, rms in errors.per_marker_rms_px
+        }
+        worst_id = max(score, key=lambda i: score[i])
+        worst = score[worst_id]
         remaining = [i for i in obs if i != worst_id]
         if (
-            worst > settings.outlier_marker_rms_px
+            worst > 1.0
             and len(remaining) >= settings.min_floor_markers
             and _spread_m(arena, remaining) >= settings.min_spread_m
         ):

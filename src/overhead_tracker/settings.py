@@ -112,12 +112,17 @@ class CalibrationSettings:
     outlier_marker_rms_px : float
         A floor marker whose own RMS reprojection error is above this is dropped (a moved marker) as
         long as enough markers remain, and the pose is solved again, px.
+    outlier_marker_max_px : float
+        ... and so is one with a corner further than this from its projection, px (one corner pulled
+        3.7 px by a dark floor seam next to a marker printed without its white border left that
+        marker's RMS at 1.8 px, under ``outlier_marker_rms_px``).
     """
 
     min_floor_markers: int = field(default=3, metadata=_m(ge=1))
     min_spread_m: float = field(default=0.3, metadata=_m(ge=0.0))
     max_reprojection_rms_px: float = field(default=3.0, metadata=_m(gt=0.0))
     outlier_marker_rms_px: float = field(default=2.0, metadata=_m(gt=0.0))
+    outlier_marker_max_px: float = field(default=3.0, metadata=_m(gt=0.0))
 
     def __post_init__(self) -> None:
         check_ranges(self, "calibration")

@@ -72,6 +72,24 @@ def test_a_moved_floor_marker_is_rejected_as_an_outlier(small: Setup) -> None:
     assert np.linalg.norm(res.pose.center_world - small.pose.center_world) < 0.01
 
 
+def test_a_floor_marker_with_one_bad_corner_is_rejected_though_its_rms_is_small(small: Setup) -> None:
+    dets = _detect(
+        small, SceneRenderer(small.camera, small.pose, small.arena, small.robots, seed=1).render({})
+    )
+    k = next(j for j, d in enumerate(dets) if d.marker_id == 45)
+    corners = dets[k].corners_px.copy()
+    corners[2] += (3.7 / np.sqrt(2), 3.7 / np.sqrt(2))  # one corner 3.7 px off, as by a dark seam
+    dets[k] = replace(dets[k], corners_px=corners)
+    strict_rms_only = CalibrationSettings(outlier_marker_max_px=1e9)
+    kept = solve_camera_pose(small.camera, small.arena, dets, strict_rms_only)
+    assert kept.markers_rejected == ()  # its RMS (about 1.85 px) passes the 2 px RMS rule
+    assert 1.5 < dict(kept.errors.per_marker_rms_px)[45] < 2.0
+    res = solve_camera_pose(small.camera, small.arena, dets)
+    assert res.markers_rejected == (45,)
+    assert res.errors.max_px < 1.0
+    assert np.linalg.norm(res.pose.center_world - small.pose.center_world) < 0.003
+
+
 def test_calibrate_cli_writes_the_pose_and_an_overlay(
     full: Setup, full_renderer: SceneRenderer, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
