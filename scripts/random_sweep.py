@@ -11,9 +11,9 @@ left edge, or a named formation (line, column, triangle, diamond, square, V) for
 v_max 0.2-0.35 m/s. Draws that the scenario model rejects (a start or goal inside an obstacle, robots
 closer than d_min) are skipped.
 With ``--layout scattered`` the starts (with random headings) and the goals are drawn anywhere in the
-arena, clear of the obstacles by 0.15 m and of each other by 0.35 m, so robots cross, swap and start
-facing away from their goals; obstacles are anywhere too; robot radii are 0.06-0.10 m and ``d_min``
-is 1.1-1.6 times two of the largest.
+arena, clear of the obstacles by 0.15 m beyond the largest body radius and 0.35 m from each other,
+so robots cross, swap and start facing away from their goals; obstacles are anywhere too; robot
+radii are 0.06-0.10 m and ``d_min`` is 1.1-1.6 times two of the largest.
 Every scenario runs with each planner through :func:`formation_planner.bench.run_case`; one line per
 run (reached, collisions, replan times, clearances, statuses) and, with ``--json``, the cases and the
 scenario data. Exit status 1 when any run did not reach its goals or collided.
@@ -32,6 +32,7 @@ import numpy as np
 
 from formation_planner.bench import run_case
 from formation_planner.exceptions import ScenarioError
+from formation_planner.geometry import ConvexPolygon, signed_distance
 from formation_planner.scenario import scenario_from_dict
 
 SHAPES = ("line", "column", "triangle", "diamond", "square", "V")
@@ -90,17 +91,10 @@ def random_scenario(rng: np.random.Generator, name: str) -> dict[str, Any]:
 
 
 def _clear_point(
-    rng: np.random.Generator, W: float, H: float, obstacles: list[dict[str, Any]], taken: list[list[float]]
+    rng: np.random.Generator, W: float, H: float, polys: list[ConvexPolygon], taken: list[list[float]]
 ) -> list[float] | None:
-    """A point 0.3 m inside the arena, 0.15 m clear of every obstacle and 0.35 m from ``taken``."""
-    from formation_planner.geometry import ConvexPolygon, signed_distance
-
-    polys = []
-    for o in obstacles:
-        try:
-            polys.append(ConvexPolygon.from_vertices(o["vertices"]))
-        except ValueError:
-            return None
+    """A point 0.3 m inside the arena, 0.25 m clear of every obstacle (0.15 m beyond the largest body
+    radius) and 0.35 m from ``taken``."""
     for _ in range(200):
         p = [float(rng.uniform(-W + 0.3, W - 0.3)), float(rng.uniform(-H + 0.3, H - 0.3))]
         if any(math.dist(p, q) < 0.35 for q in taken):
@@ -119,10 +113,14 @@ def scattered_scenario(rng: np.random.Generator, name: str) -> dict[str, Any] | 
         {"vertices": random_polygon(rng, rng.uniform(-W + 0.8, W - 0.8), rng.uniform(-H + 0.5, H - 0.5))}
         for _ in range(m)
     ]
+    try:
+        polys = [ConvexPolygon.from_vertices(o["vertices"]) for o in obstacles]
+    except ValueError:
+        return None
     starts: list[list[float]] = []
     goals: list[list[float]] = []
     for _ in range(n):
-        a, b = _clear_point(rng, W, H, obstacles, starts), _clear_point(rng, W, H, obstacles, goals)
+        a, b = _clear_point(rng, W, H, polys, starts), _clear_point(rng, W, H, polys, goals)
         if a is None or b is None:
             return None
         starts.append(a)

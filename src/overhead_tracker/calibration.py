@@ -98,7 +98,7 @@ class PoseErrors:
     floor_rms_mm: float
     floor_max_mm: float
     per_marker_rms_px: tuple[tuple[int, float], ...]
-    per_marker_max_px: tuple[tuple[int, float], ...] = ()
+    per_marker_max_px: tuple[tuple[int, float], ...]
 
 
 @dataclass(frozen=True)
@@ -268,7 +268,7 @@ def solve_camera_pose(
         # dark seam or a missing white border next to it) can keep its RMS under the RMS threshold
         mx = dict(errors.per_marker_max_px)
         score = {
-            i: max(rms / settings.outlier_marker_rms_px, mx.get(i, 0.0) / settings.outlier_marker_max_px)
+            i: max(rms / settings.outlier_marker_rms_px, mx[i] / settings.outlier_marker_max_px)
             for i, rms in errors.per_marker_rms_px
         }
         worst_id = max(score, key=lambda i: score[i])
