@@ -38,6 +38,7 @@ import sys
 import threading
 import time
 import traceback
+from collections import deque
 from typing import Any
 
 from rclpy.node import Node
@@ -110,7 +111,8 @@ class PlannerNode(Node):
         self.supervisor = Supervisor(scen, s, self.planner.kind.value, self.planner.dt, horizon)
         self._lock = threading.Lock()
         self._stop = threading.Event()
-        self._grid: tuple[float, int] | None = None  # (t0 s, t0 ns) of the last exactly stamped plan
+        # (t0 s, t0 ns) of the latest exactly stamped plans, newest last: a fallback is cut from one
+        self._grids: deque[tuple[float, int]] = deque(maxlen=32)
         self._plan_pubs = {
             rid: self.create_publisher(Path, names.relative(names.plan_topic(rid)), profile(names.PLAN_QOS))
             for rid in scen.ids
@@ -224,12 +226,14 @@ class PlannerNode(Node):
 
     def _publish_plan(self, plan: Any, t0_ns: int | None = None) -> None:
         """Publish one Path per robot; ``t0_ns`` is the exact first stamp (the pose stamp a new plan was
-        made from). Without it a plan on the grid of the last exactly stamped one (a fallback: that plan
-        trimmed) is stamped from that grid, so its pose stamps equal the ones already sent."""
-        if t0_ns is None and self._grid is not None:
-            t0_ns = t0_ns_on_grid(plan.t0, plan.dt, *self._grid)
+        made from). Without it a plan on the grid of a recent exactly stamped one (a fallback: that plan
+        trimmed, perhaps after holds in between) is stamped from that grid, so its pose stamps equal
+        the ones already sent."""
+        if t0_ns is None:
+            on_grid = (t0_ns_on_grid(plan.t0, plan.dt, *anchor) for anchor in reversed(self._grids))
+            t0_ns = next((ns for ns in on_grid if ns is not None), None)
         if t0_ns is not None:
-            self._grid = (plan.t0, t0_ns)
+            self._grids.append((plan.t0, t0_ns))
         for rid, path in plan_to_paths(plan, t0_ns=t0_ns).items():
             self._plan_pubs[rid].publish(path)
 
