@@ -14,6 +14,8 @@ robot), :func:`path_from_arrays`, :func:`path_to_arrays` (a Path back to times, 
 feedforward inputs of :func:`infer_inputs`).
 Commands: :func:`twist_to_msg`, :func:`twist_from_msg` (``Twist`` or ``TwistStamped``).
 Markers: :func:`markers_to_msg`.
+Diagnostics: :func:`diagnostics_to_msg` (``diagnostic_msgs/DiagnosticArray`` of
+:class:`~formation_msgs_py.diagnostics.DiagnosticReport`).
 
 Every plan pose is stamped with the time it is due and the Path header with the plan's first time
 (``t0``); all poses are in the ``world`` frame.
@@ -28,6 +30,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from .diagnostics import DiagnosticReport
 from .markers import MarkerSpec
 from .names import WORLD_FRAME
 
@@ -303,6 +306,28 @@ def markers_to_msg(specs: Sequence[MarkerSpec], stamp_ns: int, frame: str = WORL
         out.append(m)
     arr = MarkerArray()
     arr.markers = out
+    return arr
+
+
+# --- diagnostics ----------------------------------------------------------------------------------------
+
+
+def diagnostics_to_msg(reports: Sequence[DiagnosticReport], stamp_ns: int) -> Any:
+    """A ``diagnostic_msgs/DiagnosticArray`` holding one ``DiagnosticStatus`` per report."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+    arr = DiagnosticArray()
+    arr.header.stamp = ns_to_stamp(stamp_ns)
+    out = []
+    for r in reports:
+        st = DiagnosticStatus()
+        st.level = bytes([int(r.level)])
+        st.name = r.name
+        st.hardware_id = r.hardware_id
+        st.message = r.message
+        st.values = [KeyValue(key=k, value=v) for k, v in r.key_values()]
+        out.append(st)
+    arr.status = out
     return arr
 
 

@@ -17,6 +17,9 @@ topic                     type                             meaning
 ``/formation/markers``    visualization_msgs/MarkerArray   obstacles, plans, goal slots (RViz)
 ``/tracker/status``       std_msgs/String (JSON)           tracker frame rate, latency, robots seen
 ``/tracker/image``        sensor_msgs/Image                annotated camera image (optional)
+``/formation/estop``      std_msgs/Bool                    emergency stop: true stops every robot until
+                                                           a false arrives (latched both ways)
+``/diagnostics``          diagnostic_msgs/DiagnosticArray  every node's health at 1 Hz
 ========================  ===============================  ==========================================
 
 QoS (see the ``*_QOS`` settings below; :mod:`formation_msgs_py.qos` builds the rclpy profiles): poses and
@@ -40,6 +43,8 @@ STATUS_TOPIC = "/formation/status"
 MARKERS_TOPIC = "/formation/markers"
 TRACKER_STATUS_TOPIC = "/tracker/status"
 TRACKER_IMAGE_TOPIC = "/tracker/image"
+ESTOP_TOPIC = "/formation/estop"
+DIAGNOSTICS_TOPIC = "/diagnostics"
 
 POSE = "pose"
 PLAN = "plan"
@@ -87,6 +92,11 @@ GOAL_QOS = QosSettings(depth=5, reliable=True, transient_local=True)
 STATUS_QOS = QosSettings(depth=5, reliable=True, transient_local=True)
 MARKERS_QOS = QosSettings(depth=1, reliable=True, transient_local=True)
 IMAGE_QOS = QosSettings(depth=2, reliable=False, transient_local=False)
+#: Emergency stop: reliable and transient local on both sides (subscribers use it as it is, not
+#: :func:`subscription_qos`), so a node that starts (or restarts) while a stop stands sees it at once.
+ESTOP_QOS = QosSettings(depth=1, reliable=True, transient_local=True)
+#: Diagnostics: the form every ROS driver uses (reliable, volatile, a short history).
+DIAGNOSTICS_QOS = QosSettings(depth=10, reliable=True, transient_local=False)
 
 
 # --- appended by the ROS node suite ------------------------------------------------------------------
@@ -100,6 +110,8 @@ TWIST_TYPE = "geometry_msgs/msg/Twist"
 TWIST_STAMPED_TYPE = "geometry_msgs/msg/TwistStamped"
 STRING_TYPE = "std_msgs/msg/String"
 MARKERS_TYPE = "visualization_msgs/msg/MarkerArray"
+BOOL_TYPE = "std_msgs/msg/Bool"
+DIAGNOSTICS_TYPE = "diagnostic_msgs/msg/DiagnosticArray"
 IMAGE_TYPE = "sensor_msgs/msg/Image"
 
 #: Node names.
@@ -147,6 +159,8 @@ FORMATION_TOPICS: dict[str, tuple[str, QosSettings]] = {
     STATUS_TOPIC: (STRING_TYPE, STATUS_QOS),
     MARKERS_TOPIC: (MARKERS_TYPE, MARKERS_QOS),
     TRACKER_STATUS_TOPIC: (STRING_TYPE, STATUS_QOS),
+    ESTOP_TOPIC: (BOOL_TYPE, ESTOP_QOS),
+    DIAGNOSTICS_TOPIC: (DIAGNOSTICS_TYPE, DIAGNOSTICS_QOS),
 }
 
 

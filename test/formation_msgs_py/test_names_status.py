@@ -76,3 +76,25 @@ def test_rolling_figures():
     assert rolling_figures([]) == {"count": 0, "last": None, "median": None, "p95": None, "max": None}
     f = rolling_figures([5.0, 1.0, 3.0, 2.0])
     assert (f["count"], f["last"], f["median"], f["max"]) == (4, 2.0, 2.5, 5.0)
+
+
+def test_diagnostics_levels_and_message() -> None:
+    from formation_msgs_py.diagnostics import DiagnosticReport, Level, key_value, worst
+
+    assert worst([]) is Level.OK
+    assert worst([Level.OK, Level.WARN]) is Level.WARN
+    assert worst([Level.WARN, Level.STALE, Level.OK]) is Level.STALE
+    assert worst([Level.STALE, Level.ERROR]) is Level.ERROR
+    assert key_value(0.123456) == "0.1235" and key_value(None) == "-" and key_value(True) == "true"
+    assert key_value([1.0, 2.5]) == "[1, 2.5]"
+    rep = DiagnosticReport(
+        "/jetbot1/jetbot_driver", "jetbot1", Level.STALE, "pose stale", {"pose_age_s": 0.61}
+    )
+    assert rep.key_values() == [("pose_age_s", "0.61")]
+    from formation_msgs_py.convert import diagnostics_to_msg
+
+    msg = diagnostics_to_msg([rep], 1_500_000_000_123)
+    (st,) = msg.status
+    assert st.level == bytes([3]) and st.name == "/jetbot1/jetbot_driver" and st.hardware_id == "jetbot1"
+    assert [(kv.key, kv.value) for kv in st.values] == [("pose_age_s", "0.61")]
+    assert msg.header.stamp.sec == 1500 and msg.header.stamp.nanosec == 123
