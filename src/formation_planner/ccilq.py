@@ -883,11 +883,11 @@ class _RobotQp:
                 warm_starting=True,
                 adaptive_rho=True,
                 check_termination=5,
-                time_limit=max(time_limit, 1e-4),
+                time_limit=_osqp_time_limit(time_limit),
             )
         else:
             self._solver.update(q=q, l=lo, u=hi, Px=Pxc, Ax=Axc)
-            self._solver.update_settings(time_limit=max(time_limit, 1e-4))
+            self._solver.update_settings(time_limit=_osqp_time_limit(time_limit))
         if self._pending is not None:
             self._solver.warm_start(x=self._pending)
             self._pending = None
@@ -915,6 +915,12 @@ class _RobotQp:
         x[: self.nx] = x[: self.nx].reshape(N, 3)[idx].ravel()
         x[self.nx : self.nx + self.nu] = x[self.nx : self.nx + self.nu].reshape(N, 2)[idx].ravel()
         self._pending = x
+
+
+def _osqp_time_limit(seconds: float) -> float:
+    """OSQP's ``time_limit`` for ``seconds`` left (at least 0.1 ms; effectively none for ``inf``, the
+    deterministic mode, where ``osqp_max_iter`` bounds the work)."""
+    return max(seconds, 1e-4) if math.isfinite(seconds) else 1e10
 
 
 def _pattern(row: IntArray, col: IntArray, shape: tuple[int, int]) -> tuple[Any, IntArray]:

@@ -24,18 +24,15 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .ccilq import CcilqProblem, CcilqResult, CcilqStatus, CcilqWarmStart, solve_ccilq
-from .dynamics import rollout, rollout_towards, wrap
-from .geometry import signed_distance
 from .plan import Plan, PlanResult, PlanStatus
-from .planner import GuidedPlannerBase, poses_array, stuck_robots
-from .safety import check_plan
+from .receding import Budget, RecedingPlanner, poses_array
 from .scenario import Formation, Scenario
 from .settings import CcilqSettings, PlannerKind
 
 FloatArray = NDArray[np.float64]
 
 
-class CcilqPlanner(GuidedPlannerBase):
+class CcilqPlanner(RecedingPlanner):
     """Receding-horizon CCILQ game planner (seed §2) with shortest-path guidance and a safe fallback.
 
     Parameters
@@ -88,24 +85,26 @@ class CcilqPlanner(GuidedPlannerBase):
     kind = PlannerKind.CCILQ
 
     def __init__(self, scenario: Scenario, settings: CcilqSettings | None = None) -> None:
-        self.settings = settings or scenario.planner.ccilq
+        self.settings: CcilqSettings = settings or scenario.planner.ccilq
         s = self.settings
-        super().__init__(scenario, s.safety_margin + s.guide_margin)
+        super().__init__(scenario, s, s.guide_margin)
         self._warm: CcilqWarmStart | None = None
         self._nominal: tuple[float, FloatArray] | None = None  # (t0, inputs (R, N, 2)) of the last solution
         self._rank: FloatArray | None = None
         self.last_result: CcilqResult | None = None
         self.last_problem: CcilqProblem | None = None
 
-    @property
-    def dt(self) -> float:
-        return self.settings.dt
-
     def reset(self) -> None:
         super().reset()
         self._warm = None
         self._nominal = None
         self._rank = None
+
+    def on_stuck(self, plan: Plan) -> None:
+        """The reactive mode leads: the next solve starts from its plan, cold (the game's own last
+        solution did not make progress)."""
+        self._warm = None
+        self._nominal = (plan.t0, plan.inputs.copy())
 
     def set_goals(self, goals: Mapping[str, Sequence[float]], formation: Formation | None = None) -> None:
         super().set_goals(goals, formation)
@@ -155,26 +154,33 @@ class CcilqPlanner(GuidedPlannerBase):
         R, N, dt = len(scen.robots), s.horizon, s.dt
         lim = scen.limits
         radii = scen.radii
-        mid = s.discretisation == "midpoint"
         cold = self._warm is None or self._nominal is None
-        budget = s.cold_time_limit if cold else s.time_limit
+        budget = Budget(t_start, s.cold_time_limit if cold else s.time_limit, s.deterministic)
         stats: dict[str, float] = {"cold": 1.0 if cold else 0.0}
+        stuck = self.observe_progress(t, x0)
         # --- nominal ---------------------------------------------------------------------------
         warm = self._warm
         if not cold and self.last_plan is not None and self.last_plan.ids == scen.ids:
-            th_prev = self.last_plan.sample(t)[:, 2]
-            x0[:, 2] = th_prev + wrap(x0[:, 2] - th_prev)  # the heading on the previous plan's branch
+            self.wrap_headings(x0, self.last_plan.sample(t)[:, 2])  # the previous plan's branch
         ref = self.reference(x0[:, :2], dt, N, s.ref_speed_fraction * lim.v_max)
-        guide_x, guide_u = rollout_towards(x0, ref, dt, lim.v_max, lim.omega_max, midpoint=mid)
+        guide_x, guide_u = self.guided_rollout(x0, ref)
         if not cold and self._nominal is not None:
             t0p, up = self._nominal
             shift = max(0, math.floor((t - t0p) / dt + 1e-6))
             idx = np.minimum(np.arange(N) + shift, up.shape[1] - 1)
             nom_u = up[:, idx].copy()
-            nom_x = rollout(x0, nom_u, dt, midpoint=mid)
+            nom_x = self.replay(x0, nom_u)
         else:
             shift = 0
             nom_u, nom_x = guide_u, guide_x
+        # --- clearances (hard: body + hard_margin, never stricter than the start; soft: the margin
+        # profile at each state's time) ---------------------------------------------------------------
+        clear = self.clearances(x0, dt * np.arange(1, N + 1))
+        if stuck:
+            stats["stuck"] = 1.0
+            return self.recover(
+                t, x0, clear, "no progress: the reactive mode leads", t_start, stats, stuck=True
+            )
         # one batched guidance query: C1 targets along both candidates, remaining lengths of their ends
         # and of the current positions
         pts = np.concatenate([nom_x[:, 1:, :2], guide_x[:, 1:, :2], x0[:, None, :2]], axis=1)
@@ -182,54 +188,22 @@ class CcilqPlanner(GuidedPlannerBase):
         targets = tg[:, :N].copy()
         rem_nom, rem_guide, rem_now = rem[:, N - 1], rem[:, 2 * N - 1], rem[:, 2 * N]
         if not cold:
-            stuck = stuck_robots(rem_nom, rem_guide, s.nominal_switch, s.arrival_switch)
-            nom_u[stuck] = guide_u[stuck]
-            nom_x[stuck] = guide_x[stuck]
-            targets[stuck] = tg[stuck, N : 2 * N]
-            stats["nominal_switched"] = float(np.sum(stuck))
+            switched = self.switch_stuck(x0, nom_x, nom_u, guide_x, guide_u, rem_nom, rem_guide)
+            targets[switched] = tg[switched, N : 2 * N]
+            stats["nominal_switched"] = float(np.sum(switched))
             if warm is not None:
                 warm = warm.shifted(shift)
                 if warm.qp is not None:
                     warm.qp.warm_shift(shift)
         else:
             stats["nominal_switched"] = float(R)
-        # --- clearances ------------------------------------------------------------------------
-        obs = scen.obstacles
-        n_obs = len(obs)
-        ramp = s.safety_margin * np.minimum(1.0, np.arange(1, N + 1) * dt / max(s.margin_ramp, 1e-9))  # (N,)
-        tol = s.recovery_tolerance
-        c_full = radii[:, None, None] + ramp[None, None, :]  # (R, 1, N)
-        sd_now = np.stack([signed_distance(x0[:, :2], o) for o in obs], axis=1) if n_obs else np.zeros((R, 0))
-        obs_hard = np.minimum(np.broadcast_to(c_full, (R, n_obs, N)), sd_now[:, :, None] - tol)
-        obs_soft = np.broadcast_to(c_full, (R, n_obs, N)).copy()
-        d_now = np.linalg.norm(x0[:, None, :2] - x0[None, :, :2], axis=2)
-        caps = self.goal_pair_margins(x0[:, :2], s.goal_margin_release)  # (R, R)
-        p_full = scen.d_min + 2 * np.minimum(ramp[None, None, :], caps[:, :, None])  # (R, R, N)
-        # never stricter than the current distance (less tol), but never below d_min - tol unless
-        # already deeper: without that floor each replan could allow tol closer than the last
-        floor = np.where(d_now >= scen.d_min - tol, np.maximum(scen.d_min - tol, d_now - tol), d_now - tol)
-        pair_hard = np.minimum(p_full, floor[:, :, None])
-        pair_soft = p_full.copy()
-        # body-level slack of the verification (the part of the body clearance the start already lacks)
-        clear_slack = np.zeros((R, N))
-        if n_obs:
-            clear_slack = np.maximum(
-                clear_slack, (radii - np.minimum(radii, sd_now.min(axis=1) - tol))[:, None]
-            )
         ar = scen.arena
-        wall_now = np.minimum(x0[:, :2] - [ar.x_min, ar.y_min], [ar.x_max, ar.y_max] - x0[:, :2]).min(axis=1)
-        clear_slack = np.maximum(clear_slack, (radii - wall_now)[:, None])
-        sep_slack = np.maximum(0.0, scen.d_min - (d_now - tol))[:, :, None] * np.ones(N)
-        np.einsum("iik->ik", sep_slack)[:] = 0.0
         pos_lo = np.minimum(np.stack([ar.x_min + radii, ar.y_min + radii], axis=1), x0[:, :2])
         pos_hi = np.maximum(np.stack([ar.x_max - radii, ar.y_max - radii], axis=1), x0[:, :2])
         # --- priorities ------------------------------------------------------------------------
         rank = self._priorities(x0, rem_now)
         owner = (rank[:, None] > rank[None, :]).astype(float)  # owner[i, j] = 1: i yields to j
-        fol = np.array(
-            [r.id != scen.formation.leader and r.id in scen.formation.offsets for r in scen.robots]
-        )
-        off = np.array([scen.formation.offsets.get(r.id, (0.0, 0.0)) for r in scen.robots], dtype=float)
+        leader, off, fol = self.formation_terms()
         W = np.diag([s.noise_position**2, s.noise_position**2, s.noise_heading**2])
         w = scen.weights
         problem = CcilqProblem(
@@ -238,7 +212,7 @@ class CcilqPlanner(GuidedPlannerBase):
             initial_inputs=nom_u,
             goal_targets=targets,
             reference=ref,
-            leader=scen.ids.index(scen.formation.leader),
+            leader=leader,
             offsets=off,
             followers=fol,
             weights=(w.goal, w.smooth, w.ref, w.leader),
@@ -247,31 +221,24 @@ class CcilqPlanner(GuidedPlannerBase):
             omega_max=lim.omega_max,
             pos_lo=pos_lo,
             pos_hi=pos_hi,
-            obstacles=tuple(obs),
-            obstacle_clearance=obs_hard,
-            obstacle_soft=obs_soft,
-            pair_distance=pair_hard,
-            pair_soft=pair_soft,
+            obstacles=tuple(scen.obstacles),
+            obstacle_clearance=clear.obstacle_hard,
+            obstacle_soft=clear.obstacle_soft,
+            pair_distance=clear.pair_hard,
+            pair_soft=clear.pair_soft,
             noise=np.repeat(W[None], R, axis=0),
             epsilon=s.epsilon,
             delta=s.delta,
             pair_owner=owner,
             soft_weight=s.soft_weight,
-            midpoint=mid,
+            midpoint=self.midpoint,
         )
         self.last_problem = problem
         spent = time.perf_counter() - t_start
-        deadline = t_start + budget * (1.0 - s.reserve_fraction)
+        deadline = budget.at(budget.limit * (1.0 - s.reserve_fraction))
         if deadline - time.perf_counter() < 1e-3:
-            return self.fallback(
-                t,
-                x0,
-                dt,
-                N,
-                t_start,
-                f"time limit {budget * 1e3:.0f} ms spent on set-up ({spent * 1e3:.1f} ms)",
-                stats,
-            )
+            why = f"time limit {budget.limit * 1e3:.0f} ms spent on set-up ({spent * 1e3:.1f} ms)"
+            return self.recover(t, x0, clear, why, t_start, stats)
         res = solve_ccilq(problem, s, warm_start=warm, deadline=deadline)
         self.last_result = res
         stats.update(
@@ -286,24 +253,14 @@ class CcilqPlanner(GuidedPlannerBase):
             }
         )
         if res.status is CcilqStatus.FAILED:
-            return self.fallback(t, x0, dt, N, t_start, f"solver failed: {res.message}", stats)
+            return self.recover(t, x0, clear, f"solver failed: {res.message}", t_start, stats)
         plan = Plan(scen.ids, float(t), dt, res.states, res.inputs)
-        bad = check_plan(
-            plan,
-            radii,
-            obs,
-            ar,
-            scen.d_min,
-            tol=1e-6,
-            clearance_slack=clear_slack,
-            separation_slack=sep_slack,
-        )
+        bad = self.verify(plan, clear)
         # The warm start and the nominal of the next replan are this solution, verified or not: the
         # next solve starts again from its neighbourhood.
         self._warm = res.warm_start()
         self._nominal = (float(t), res.inputs)
         if bad:
-            return self.fallback(t, x0, dt, N, t_start, f"solver answer failed verification: {bad[0]}", stats)
-        self.last_plan = plan
+            return self.recover(t, x0, clear, f"solver answer failed verification: {bad[0]}", t_start, stats)
         status = PlanStatus.OPTIMAL if res.status is CcilqStatus.CONVERGED else PlanStatus.FEASIBLE
-        return PlanResult(status, plan, time.perf_counter() - t_start, res.message, None, stats)
+        return self.accept(status, plan, t_start, res.message, None, stats)

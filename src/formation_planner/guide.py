@@ -264,6 +264,19 @@ class Router:
         remaining += np.linalg.norm(P - P0, axis=1)
         return targets, remaining
 
+    def geodesic(self, points: ArrayLike, goal: ArrayLike) -> FloatArray:
+        """Geodesic distance (n,) from each point (n, 2) to ``goal`` (2,), m; ``inf`` where the goal
+        cannot be reached (unlike :meth:`waypoints`, which falls back to the straight line)."""
+        P = self.escape(np.atleast_2d(np.asarray(points, dtype=float)))
+        n = len(P)
+        G = np.broadcast_to(np.asarray(goal, dtype=float), (n, 2))
+        out = np.where(self.blocked(P, G), np.inf, np.linalg.norm(P - G, axis=1))
+        need = np.flatnonzero(~np.isfinite(out))
+        if len(self.vertices) and len(need):
+            _, cost = self._first_vertex(P[need], G[need])
+            out[need] = cost
+        return np.asarray(out)
+
     def paths(self, starts: ArrayLike, goals: ArrayLike) -> list[FloatArray]:
         """Shortest obstacle-free polylines from each start (n, 2) to its goal (n, 2).
 

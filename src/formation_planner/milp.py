@@ -1132,6 +1132,9 @@ def solve_milp(
     scp_tolerance: float = 0.003,
     improve_max_solves: int = 12,
     last_resort: bool = True,
+    deterministic: bool = False,
+    lp_iteration_limit: int = 20000,
+    node_limit: int = 200,
 ) -> MilpSolution:
     """Build and solve one replan's MILP.
 
@@ -1172,6 +1175,15 @@ def solve_milp(
         When the warm start cannot be repaired, let HiGHS branch-and-cut search for any feasible
         point in the remaining time (False: report ``INFEASIBLE`` at once, so that the caller can
         retry with less pruning).
+    deterministic : bool
+        Ignore every wall-clock limit (``time_limit``, ``improve_time_limit``, ``improve_deadline``)
+        and bound the work instead: ``lp_iteration_limit`` simplex iterations per LP solve,
+        ``node_limit`` branch-and-bound nodes, and the counts above (repair rounds, LP solves of the
+        local search, re-linearisations). The same problem then gives the same answer on any machine.
+    lp_iteration_limit : int
+        Simplex iterations per LP solve in deterministic mode.
+    node_limit : int
+        Branch-and-bound nodes of HiGHS's branch-and-cut in deterministic mode.
 
     Returns
     -------
@@ -1184,6 +1196,8 @@ def solve_milp(
         reachable face); ``NO_SOLUTION`` when the limit came first.
     """
     t_start = time.perf_counter()
+    if deterministic:
+        time_limit, improve_time_limit, improve_deadline = math.inf, None, None
     deadline = t_start + time_limit
     improve = Improve(improve)
 
@@ -1217,6 +1231,9 @@ def solve_milp(
         h.setOptionValue("threads", int(threads))
         h.setOptionValue("mip_rel_gap", float(mip_rel_gap))
         h.setOptionValue("time_limit", max(1e-3, left()))
+        if deterministic:
+            h.setOptionValue("simplex_iteration_limit", int(lp_iteration_limit))
+            h.setOptionValue("mip_max_nodes", int(node_limit))
         h.passModel(lp)
         if not warm_start and D.n_z:
             break
@@ -1232,7 +1249,7 @@ def solve_milp(
         ok = search.solve() or search.repair(rounds=3, deadline=deadline)
         lp_ms += (time.perf_counter() - t_lp) * 1e3
         solves += search.lp_solves
-        if ok or not search.unprune_needed or left() < 0.25 * time_limit:
+        if ok or not search.unprune_needed or (not deterministic and left() < 0.25 * time_limit):
             break
         # A face that pruning made the only choice cannot be satisfied: rebuild with those
         # disjunctions (and their neighbours along the horizon) keeping every reachable face.

@@ -8,7 +8,8 @@ Entry points
 :class:`PlanResult`
     What a replan returns: the plan to execute, an honest :class:`PlanStatus`, the solve time.
 :class:`PlanStatus`
-    ``OPTIMAL``, ``FEASIBLE`` (a new plan, optimality not proven within the time limit), ``FALLBACK``
+    ``OPTIMAL``, ``FEASIBLE`` (a new plan, optimality not proven within the time limit), ``REACTIVE``
+    (no verified solver plan in time, or the planner is stuck: the reactive mode's plan), ``FALLBACK``
     (no new plan: the previous, still collision-free plan, trimmed), ``INFEASIBLE`` (no safe motion
     found: hold in place).
 """
@@ -34,6 +35,7 @@ class PlanStatus(str, Enum):
 
     OPTIMAL = "optimal"
     FEASIBLE = "feasible_within_limit"
+    REACTIVE = "reactive"
     FALLBACK = "fallback"
     INFEASIBLE = "infeasible"
 

@@ -20,21 +20,21 @@ planner's geometry.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from typing import Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .dynamics import rollout, rollout_towards, wrap
 from .exceptions import ProblemDefinitionError
 from .geometry import regular_polygon_normals
-from .guide import Router, sample_path
 from .milp import MilpProblem, SolveStatus, solve_milp
 from .plan import Plan, PlanResult, PlanStatus
-from .safety import check_plan
+from .receding import Budget, RecedingPlanner, plan_duration_hint, poses_array, stuck_robots
 from .scenario import Formation, Scenario
 from .settings import MilpSettings, PlannerKind
+
+__all__ = ["MilpPlanner", "Planner", "make_planner", "plan_duration_hint", "poses_array", "stuck_robots"]
 
 FloatArray = NDArray[np.float64]
 
@@ -75,142 +75,7 @@ def make_planner(scenario: Scenario, kind: PlannerKind | str | None = None) -> P
     raise ProblemDefinitionError(f"unknown planner kind {kind!r}")
 
 
-def poses_array(scenario: Scenario, poses: ArrayLike | Mapping[str, Sequence[float]]) -> FloatArray:
-    """Poses as an (R, 3) array in the scenario's robot order (from an array or an id mapping)."""
-    if isinstance(poses, Mapping):
-        missing = [i for i in scenario.ids if i not in poses]
-        if missing:
-            raise ProblemDefinitionError(f"poses missing for robots {missing}")
-        arr = np.array([list(poses[i])[:3] for i in scenario.ids], dtype=float)
-    else:
-        arr = np.asarray(poses, dtype=float)
-    R = len(scenario.robots)
-    if arr.shape != (R, 3):
-        raise ProblemDefinitionError(f"poses must have shape ({R}, 3), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        raise ProblemDefinitionError(f"poses contain NaN or infinite values: {arr.tolist()}")
-    return arr
-
-
-class GuidedPlannerBase:
-    """Shared parts of the receding-horizon planners: routers, references, goal targets, fallback."""
-
-    kind: PlannerKind
-
-    def __init__(self, scenario: Scenario, margin: float, bevel_angle: float | None = None) -> None:
-        self.scenario = scenario
-        self.margin = float(margin)
-        self.bevel_angle = bevel_angle
-        self._routers: dict[float, Router] = {}
-        self.last_plan: Plan | None = None
-
-    def router(self, radius: float) -> Router:
-        key = round(radius + self.margin + 0.005, 6)
-        r = self._routers.get(key)
-        if r is None:
-            r = Router(self.scenario.obstacles, self.scenario.arena, key, self.bevel_angle)
-            self._routers[key] = r
-        return r
-
-    def set_goals(self, goals: Mapping[str, Sequence[float]], formation: Formation | None = None) -> None:
-        self.scenario = self.scenario.with_goals(goals, formation)
-
-    def reset(self) -> None:
-        self.last_plan = None
-
-    def _by_router(self) -> list[tuple[Router, NDArray[np.int64]]]:
-        """Robots grouped by their router (one per distinct radius)."""
-        groups: dict[float, list[int]] = {}
-        for r, rob in enumerate(self.scenario.robots):
-            groups.setdefault(rob.radius, []).append(r)
-        return [(self.router(rad), np.array(idx, dtype=np.int64)) for rad, idx in groups.items()]
-
-    def reference(self, p0: FloatArray, dt: float, N: int, speed: float) -> FloatArray:
-        """Reference positions (R, N, 2) at steps 1..N along each robot's shortest path to its goal."""
-        out = np.empty((len(self.scenario.robots), N, 2))
-        s = speed * dt * np.arange(1, N + 1)
-        goals = self.scenario.goals
-        for router, idx in self._by_router():
-            for r, path in zip(idx, router.paths(p0[idx], goals[idx]), strict=True):
-                out[r] = sample_path(path, np.asarray(s, dtype=np.float64))
-        return out
-
-    def targets_and_remaining(self, points: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """C1 targets and geodesic distances to the goals for points (R, K, 2) of each robot.
-
-        The target is the goal, or the first waypoint towards it where an obstacle hides it.
-        """
-        R, K, _ = points.shape
-        targets = np.empty_like(points)
-        remaining = np.empty((R, K))
-        goals = self.scenario.goals
-        for router, idx in self._by_router():
-            P = points[idx].reshape(-1, 2)
-            G = np.repeat(goals[idx], K, axis=0)
-            t, rem = router.waypoints(P, G)
-            targets[idx] = t.reshape(len(idx), K, 2)
-            remaining[idx] = rem.reshape(len(idx), K)
-        return targets, remaining
-
-    def goal_targets(self, nominal_xy: FloatArray) -> FloatArray:
-        """C1 targets (R, N, 2) for nominal positions (R, N, 2)."""
-        return self.targets_and_remaining(nominal_xy)[0]
-
-    def remaining(self, points: FloatArray) -> FloatArray:
-        """Geodesic distance to its goal from one point per robot (R, 2), m."""
-        return self.targets_and_remaining(points[:, None, :])[1][:, 0]
-
-    def goal_pair_margins(
-        self,
-        p0: FloatArray,
-        release: float,
-        measure: Callable[[FloatArray], FloatArray] | None = None,
-        floor: float = 0.0025,
-    ) -> FloatArray:
-        """The most separation margin (per robot, beyond ``d_min / 2``) each pair's goals leave, m.
-
-        For pairs of robots both within ``release`` of their goals (positions ``p0`` (R, 2)):
-        ``max((measure(g_i - g_j) - d_min) / 2, floor)``, so that a margin never holds two robots
-        off goals that are closer than ``d_min`` plus both margins (``d_min`` itself stays a hard
-        constraint, and ``floor`` (m) is kept for tracking error: goals closer than
-        ``d_min + 2 floor`` are reached to within ``floor``); ``inf`` for the other pairs.
-        ``measure`` maps differences (..., 2) to the separation the planner's constraint sees
-        (default: the Euclidean norm). Returns (R, R).
-        """
-        goals = self.scenario.goals
-        diff = goals[:, None, :] - goals[None, :, :]
-        gap = np.linalg.norm(diff, axis=2) if measure is None else measure(diff)
-        out = np.maximum((gap - self.scenario.d_min) / 2, floor)
-        near = np.linalg.norm(p0 - goals, axis=1) < release
-        return np.asarray(np.where(near[:, None] & near[None, :], out, np.inf))
-
-    def fallback(
-        self, t: float, x0: FloatArray, dt: float, N: int, t_start: float, why: str, stats: dict[str, float]
-    ) -> PlanResult:
-        """The previous plan trimmed to ``t`` (FALLBACK) or, without one, hold in place (INFEASIBLE)."""
-        if self.last_plan is not None and self.last_plan.ids == self.scenario.ids:
-            plan = self.last_plan.trimmed(t)
-            self.last_plan = plan
-            return PlanResult(
-                PlanStatus.FALLBACK,
-                plan,
-                time.perf_counter() - t_start,
-                f"fallback to the previous plan: {why}",
-                None,
-                stats,
-            )
-        plan = Plan.at_rest(self.scenario.ids, t, dt, N, x0)
-        return PlanResult(
-            PlanStatus.INFEASIBLE,
-            plan,
-            time.perf_counter() - t_start,
-            f"no safe plan, holding: {why}",
-            None,
-            stats,
-        )
-
-
-class MilpPlanner(GuidedPlannerBase):
+class MilpPlanner(RecedingPlanner):
     """Receding-horizon MILP formation planner (seed §3), real time.
 
     Parameters
@@ -236,8 +101,8 @@ class MilpPlanner(GuidedPlannerBase):
     kind = PlannerKind.MILP
 
     def __init__(self, scenario: Scenario, settings: MilpSettings | None = None) -> None:
-        self.settings = settings or scenario.planner.milp
-        super().__init__(scenario, self.settings.safety_margin, self.settings.bevel_angle)
+        self.settings: MilpSettings = settings or scenario.planner.milp
+        super().__init__(scenario, self.settings, 0.0, self.settings.bevel_angle)
         s = self.settings
         self._sep = regular_polygon_normals(s.separation_faces)
         # Each obstacle's constraint faces: its own plus corner bevels, with the raw support values.
@@ -245,9 +110,14 @@ class MilpPlanner(GuidedPlannerBase):
         self._obs_support = [o.support(n) for o, n in zip(scenario.obstacles, self._obs_normals, strict=True)]
         self.last_problem: MilpProblem | None = None  # for diagnostics
 
-    @property
-    def dt(self) -> float:
-        return self.settings.dt
+    def _face_distance(self, points: FloatArray, o: int) -> FloatArray:
+        """The MILP's measure of clearance from obstacle ``o``: the largest face distance over its own
+        and its bevel faces (a lower bound of the Euclidean distance)."""
+        return np.asarray((points @ self._obs_normals[o].T - self._obs_support[o]).max(axis=1))
+
+    def _pair_measure(self, diff: FloatArray) -> FloatArray:
+        """The MILP's measure of separation: the support of the octagon around ``d_min``."""
+        return np.asarray((diff @ self._sep.T).max(axis=-1))
 
     def plan(self, t: float, poses: ArrayLike) -> PlanResult:
         t_start = time.perf_counter()
@@ -256,91 +126,57 @@ class MilpPlanner(GuidedPlannerBase):
         x0 = poses_array(scen, poses).copy()
         R, N, dt = len(scen.robots), s.horizon, s.dt
         lim = scen.limits
-        radii = scen.radii
+        budget = Budget(t_start, s.time_limit, s.deterministic)
         stats: dict[str, float] = {}
+        stuck = self.observe_progress(t, x0)
         # --- nominal trajectory --------------------------------------------------------------------
         ref = self.reference(x0[:, :2], dt, N, s.ref_speed_fraction * lim.v_max)
-        mid = s.discretisation == "midpoint"
-        guide_x, guide_u = rollout_towards(x0, ref, dt, lim.v_max, lim.omega_max, midpoint=mid)
+        guide_x, guide_u = self.guided_rollout(x0, ref)
+        n_switch = R
         if self.last_plan is not None and self.last_plan.ids == scen.ids:
             prev_states, prev_inputs = self.last_plan.resampled(t, N)
-            x0[:, 2] = prev_states[:, 0, 2] + wrap(x0[:, 2] - prev_states[:, 0, 2])
+            self.wrap_headings(x0, prev_states[:, 0, 2])
             guide_x[:, :, 2] += x0[:, 2:3] - guide_x[:, :1, 2]
             nom_u = prev_inputs
             nom_u[:, :, 0] = np.clip(nom_u[:, :, 0], lim.v_min, lim.v_max)
-            nom_x = rollout(x0, nom_u, dt, midpoint=mid)
+            nom_x = self.replay(x0, nom_u)
             ends = np.stack([nom_x[:, -1, :2], guide_x[:, -1, :2]], axis=1)  # (R, 2, 2)
             rem = self.targets_and_remaining(ends)[1]
-            stuck = stuck_robots(rem[:, 0], rem[:, 1], s.nominal_switch, s.arrival_switch)
-            nom_x[stuck] = guide_x[stuck]
-            nom_u[stuck] = guide_u[stuck]
-            stats_switch = float(np.sum(stuck))
+            switched = self.switch_stuck(x0, nom_x, nom_u, guide_x, guide_u, rem[:, 0], rem[:, 1])
+            n_switch = int(np.sum(switched))
         else:
             nom_x, nom_u = guide_x, guide_u
-            stats_switch = float(R)
+        # --- clearances per segment (hard: the body and hard_margin, never stricter than the start;
+        # soft: the margin profile at each segment's start time) -------------------------------------
+        clear = self.clearances(x0, dt * np.arange(N), self._face_distance, self._pair_measure)
+        # The reactive plan leads while the planner is stuck. (After a replan without a verified answer
+        # the nominal is the reactive plan that replaced it, replayed: every disjunction of the warm
+        # start is then satisfiable.)
+        if stuck:
+            stats["stuck"] = 1.0
+            return self.recover(
+                t, x0, clear, "no progress: the reactive mode leads", t_start, stats, stuck=True
+            )
         targets = self.goal_targets(nom_x[:, 1:, :2])
-        # --- clearances per segment --------------------------------------------------------------
-        # Hard: the body (radius, d_min), never stricter than what the start already satisfies, so
-        # stopping in place is always feasible. Soft (penalised): the safety margin, ramped in over
-        # margin_ramp because near-term tracking error is small and a robot between two samples
-        # cannot clear a full margin at once.
         obs = scen.obstacles
         n_obs = len(obs)
         F_max = max((len(n) for n in self._obs_normals), default=1)
-        grow = np.minimum(1.0, np.arange(N) * dt / max(s.margin_ramp, 1e-9))
-        ramp = s.hard_margin + (s.safety_margin - s.hard_margin) * grow  # (N,) margin targets
         offsets = np.full((R, n_obs, N, F_max), np.nan)
-        soft = np.zeros((R, n_obs, N))
-        clear_slack = np.zeros((R, N))
-        for o, (nrm, sup) in enumerate(zip(self._obs_normals, self._obs_support, strict=True)):
-            now = (x0[:, :2] @ nrm.T - sup).max(axis=1)  # face distance (R,)
-            hard = hard_clearance(now, radii, s.hard_margin, s.recovery_tolerance)
-            target = radii[:, None] + ramp[None, :]
-            offsets[:, o, :, : len(nrm)] = sup[None, None, :] + target[:, :, None]
-            soft[:, o] = target - hard[:, None]
-            clear_slack = np.maximum(clear_slack, (radii - hard)[:, None])
-        pair = np.zeros((R, R, N))
-        pair_soft = np.zeros((R, R, N))
-        sep_slack = np.zeros((R, R, N))
-        caps = self.goal_pair_margins(
-            x0[:, :2], s.goal_margin_release, lambda d: (d @ self._sep.T).max(axis=-1)
-        )
-        for i in range(R):
-            for j in range(i + 1, R):
-                now_ij = float((self._sep @ (x0[i, :2] - x0[j, :2])).max())
-                margin_ij = float(caps[i, j])
-                ramp_ij = np.minimum(ramp, margin_ij)
-                hard_ij = float(
-                    hard_clearance(
-                        np.array([now_ij]),
-                        np.array([scen.d_min]),
-                        2 * min(s.hard_margin, margin_ij),
-                        s.recovery_tolerance,
-                    )[0]
-                )
-                pair[i, j] = pair[j, i] = scen.d_min + 2 * ramp_ij
-                pair_soft[i, j] = pair_soft[j, i] = scen.d_min + 2 * ramp_ij - hard_ij
-                sep_slack[i, j] = sep_slack[j, i] = max(scen.d_min - hard_ij, 0.0)
+        for o, sup in enumerate(self._obs_support):
+            offsets[:, o, :, : len(sup)] = sup[None, None, :] + clear.obstacle_soft[:, o, :, None]
+        soft = clear.obstacle_soft - clear.obstacle_hard
         ar = scen.arena
-        infl = radii + s.safety_margin
-        wall_now = np.minimum(x0[:, :2] - [ar.x_min, ar.y_min], [ar.x_max, ar.y_max] - x0[:, :2]).min(axis=1)
-        clear_slack = np.maximum(clear_slack, (radii - wall_now)[:, None])
-        a_lo = np.stack([ar.x_min + infl, ar.y_min + infl], axis=1)
-        a_hi = np.stack([ar.x_max - infl, ar.y_max - infl], axis=1)
-        a_lo = np.minimum(a_lo, x0[:, :2])
-        a_hi = np.maximum(a_hi, x0[:, :2])
+        infl = scen.radii + s.safety_margin
+        a_lo = np.minimum(np.stack([ar.x_min + infl, ar.y_min + infl], axis=1), x0[:, :2])
+        a_hi = np.maximum(np.stack([ar.x_max - infl, ar.y_max - infl], axis=1), x0[:, :2])
         reach = lim.v_max * dt * np.arange(N + 1)
-        fol = np.array(
-            [r.id != scen.formation.leader and r.id in scen.formation.offsets for r in scen.robots]
-        )
-        off = np.array([scen.formation.offsets.get(r.id, (0.0, 0.0)) for r in scen.robots], dtype=float)
-        leader = scen.ids.index(scen.formation.leader)
+        leader, off, fol = self.formation_terms()
         w = scen.weights
         why = "no attempt"
         rho = s.trust_region
         band = s.decision_band
         for attempt in range(s.trust_attempts):
-            remaining = s.time_limit - (time.perf_counter() - t_start)
+            remaining = budget.left()
             if remaining <= 2e-3:
                 why = f"time limit {s.time_limit * 1e3:.0f} ms reached before attempt {attempt + 1}"
                 break
@@ -372,14 +208,14 @@ class MilpPlanner(GuidedPlannerBase):
                 heading_trust=s.heading_trust,
                 obstacle_normals=self._obs_normals,
                 obstacle_offsets=offsets,
-                pair_dmin=pair,
+                pair_dmin=clear.pair_soft,
                 separation_normals=self._sep,
                 obstacle_soft=soft,
-                pair_soft=pair_soft,
+                pair_soft=clear.pair_soft - clear.pair_hard,
                 norm_faces=s.norm_faces,
                 aux_norm_faces=s.aux_norm_faces,
                 aux_stride=s.aux_stride,
-                midpoint=mid,
+                midpoint=self.midpoint,
                 decision_band=band,
             )
             self.last_problem = problem
@@ -388,7 +224,7 @@ class MilpPlanner(GuidedPlannerBase):
                 time_limit=remaining,
                 improve=s.improve,
                 improve_time_limit=s.improve_time_limit,
-                improve_deadline=t_start + s.improve_by,
+                improve_deadline=budget.at(s.improve_by),
                 warm_start=s.warm_start,
                 prune=s.prune,
                 threads=s.threads,
@@ -396,30 +232,23 @@ class MilpPlanner(GuidedPlannerBase):
                 scp_tolerance=s.scp_tolerance,
                 improve_max_solves=s.improve_max_solves,
                 last_resort=True,
+                deterministic=s.deterministic,
             )
             stats = {
+                **stats,
                 **sol.stats,
                 "attempt": float(attempt + 1),
                 "trust_region": rho,
-                "nominal_switched": stats_switch,
+                "nominal_switched": float(n_switch),
             }
             if sol.states is not None and sol.inputs is not None:
-                # Prefer the exact (nonlinear Euler) rollout of the optimised inputs: it is what the
-                # robot will do, so a plan kept as a fallback stays dynamically feasible.
-                exact = rollout(x0, sol.inputs, dt, midpoint=mid)
+                # Prefer the exact rollout of the optimised inputs: it is what the robot will do, so a
+                # plan kept as a fallback stays dynamically feasible.
+                exact = self.replay(x0, sol.inputs)
                 chosen = None
                 for states in (exact, sol.states):
                     plan = Plan(scen.ids, float(t), dt, states, sol.inputs)
-                    bad = check_plan(
-                        plan,
-                        radii,
-                        obs,
-                        ar,
-                        scen.d_min,
-                        tol=1e-6,
-                        clearance_slack=clear_slack,
-                        separation_slack=sep_slack,
-                    )
+                    bad = self.verify(plan, clear)
                     if not bad:
                         chosen = plan
                         break
@@ -427,62 +256,11 @@ class MilpPlanner(GuidedPlannerBase):
                 stats["exact_rollout"] = 1.0 if chosen is not None and chosen.states is exact else 0.0
                 if chosen is None:
                     break
-                self.last_plan = chosen
                 status = PlanStatus.OPTIMAL if sol.status is SolveStatus.OPTIMAL else PlanStatus.FEASIBLE
-                return PlanResult(
-                    status, chosen, time.perf_counter() - t_start, sol.message, sol.objective, stats
-                )
+                return self.accept(status, chosen, t_start, sol.message, sol.objective, stats)
             why = sol.message
             if sol.status is not SolveStatus.INFEASIBLE:
                 break
             rho *= s.trust_growth
             band *= s.trust_growth
-        return self.fallback(t, x0, dt, N, t_start, why, stats)
-
-
-def stuck_robots(
-    rem_nominal: FloatArray, rem_guide: FloatArray, nominal_switch: float, arrival_switch: float
-) -> NDArray[np.bool_]:
-    """Which robots take the turn-and-go rollout as their nominal instead of their replayed plan.
-
-    Linearised around a robot at rest (or facing away), the model can move it only along its nominal
-    heading, so the optimiser may believe it stuck. A robot switches when its replayed plan ends
-    ``nominal_switch`` farther (geodesically) from its goal than the rollout, or, short of its goal,
-    ends farther than ``arrival_switch`` from it while the rollout gets at least twice as close.
-
-    Parameters
-    ----------
-    rem_nominal, rem_guide : ndarray, shape (R,)
-        Remaining path length to the goal from the end of the replayed plan and of the rollout, m.
-    nominal_switch, arrival_switch : float
-        The two thresholds, m.
-    """
-    rn = np.asarray(rem_nominal, dtype=float)
-    rg = np.asarray(rem_guide, dtype=float)
-    return np.asarray((rn - rg > nominal_switch) | ((rn > arrival_switch) & (rg < 0.5 * rn)))
-
-
-def hard_clearance(now: FloatArray, body: FloatArray, hard_margin: float, tol: float) -> FloatArray:
-    """The clearance a plan must keep as a hard constraint, given the clearance ``now`` (m).
-
-    ``body`` is the body clearance (the radius, or ``d_min`` for a pair). Normally ``body +
-    hard_margin``; never more than ``now - tol`` (so that every face within ``tol`` of the best one
-    stays usable and stopping stays feasible); and never below the absolute floor ``body - tol``
-    unless the robot is already deeper than that (then ``now - tol``). The floor stops a ratchet in
-    which each replan would allow ``tol`` closer than the last.
-    """
-    now = np.asarray(now, dtype=float)
-    body = np.asarray(body, dtype=float)
-    relaxed = np.maximum(body - tol, now - tol)
-    return np.asarray(np.where(now >= body - tol, np.minimum(body + hard_margin, relaxed), now - tol))
-
-
-def plan_duration_hint(scenario: Scenario) -> float:
-    """A generous time limit for driving the scenario to its goals, s (3x the longest shortest path
-    at full speed, plus 20 s)."""
-    longest = 0.0
-    for rob in scenario.robots:
-        r = Router(scenario.obstacles, scenario.arena, rob.radius + 0.02)
-        path = r.path(rob.start[:2], rob.goal)
-        longest = max(longest, float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
-    return 3.0 * longest / scenario.limits.v_max + 20.0
+        return self.recover(t, x0, clear, why, t_start, stats)

@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from enum import Enum
 
+from jetbot_driver.barrier import BarrierSettings
+
 from .exceptions import ScenarioError
 
 
@@ -25,35 +27,97 @@ def _f(default: float, **meta: float) -> float:
 
 
 @dataclass(frozen=True)
-class MilpSettings:
-    """Receding-horizon MILP planner settings.
+class ReactiveSettings:
+    """Settings of the reactive mode.
+
+    Attributes
+    ----------
+    horizon : float
+        Length of a reactive plan, s (padded at rest to the planner's horizon).
+    speeds : int
+        Candidate speeds, evenly spaced over ``[v_min, v_max]`` (plus the speed that stops on the
+        carrot).
+    turn_rates : int
+        Candidate turn rates, evenly spaced over ``[-omega_max, omega_max]`` (plus the one that turns
+        straight at the carrot).
+    lookahead : float
+        Distance of the carrot ahead of the robot's projection on its path, m.
+    proximity : float
+        Robots closer than ``d_min`` plus this are penalised (quadratically), m.
+    proximity_weight : float
+        Weight of that penalty, per m (of the carrot-distance cost) per m^2.
+    right_bias : float
+        Cost per metre of sideways motion to the left of the carrot direction (the keep-right rule).
+    keep_right : float
+        The carrot's turn to the right while a robot blocks the way ahead, rad.
+    block_range : float
+        A robot within this distance ahead (in a 90-degree cone around the carrot) blocks the way, m.
+    heading_weight : float
+        Cost per radian of heading error, at the end of a step, from the safe descent direction (the
+        best safe straight probe towards the carrot), m/rad: makes a robot that cannot move straight
+        at its carrot turn to where it can go.
+    turn_weight : float
+        Cost per rad/s of turn rate, m s/rad (no needless turning).
+    arrive : float
+        Within this path length of its goal a robot no longer turns towards it, m.
+    """
+
+    horizon: float = field(default=2.0, metadata={"gt": 0.0, "le": 60.0})
+    speeds: int = field(default=5, metadata={"ge": 2, "le": 50})
+    turn_rates: int = field(default=9, metadata={"ge": 3, "le": 101})
+    probes: int = field(default=16, metadata={"ge": 4, "le": 128})
+    lookahead: float = field(default=0.3, metadata={"gt": 0.0, "le": 5.0})
+    turn_cost: float = field(default=0.3, metadata={"ge": 0.0})
+    turn_in_place: float = field(default=1.2, metadata={"gt": 0.0, "le": 3.2})
+    proximity: float = field(default=0.1, metadata={"ge": 0.0, "le": 5.0})
+    proximity_weight: float = field(default=0.2, metadata={"ge": 0.0})
+    right_bias: float = field(default=0.05, metadata={"ge": 0.0, "le": 10.0})
+    keep_right: float = field(default=0.8, metadata={"ge": 0.0, "le": 1.6})
+    block_reach: float = field(default=0.3, metadata={"ge": 0.0, "le": 5.0})
+    arrive: float = field(default=0.01, metadata={"ge": 0.0})
+    give_way_reach: float = field(default=3.0, metadata={"gt": 0.0, "le": 20.0})
+    give_way_margin: float = field(default=0.06, metadata={"ge": 0.0, "le": 1.0})
+    give_way_radius: float = field(default=1.5, metadata={"gt": 0.0, "le": 5.0})
+    give_way_timeout: float = field(default=20.0, metadata={"gt": 0.0})
+
+
+@dataclass(frozen=True)
+class RecedingSettings:
+    """What every receding-horizon planner shares (the base of :class:`MilpSettings` and
+    :class:`CcilqSettings`, which override the defaults that differ).
 
     Attributes
     ----------
     dt : float
         Plan step, s.
     discretisation : str
-        ``midpoint`` (heading at mid-step, second order; default) or ``euler`` (the seed's eq. 14). The
+        ``midpoint`` (heading at mid-step, second order) or ``euler`` (the seed's eq. 5 and 14). The
         Euler chord of a turning robot misses its arc by about ``v dt sin(omega dt / 2)``.
     horizon : int
         Plan length in steps (the plan covers ``horizon * dt`` seconds).
     time_limit : float
         Hard wall-clock budget per replan, s. The planner returns within it (plus a few ms to package
-        the answer), falling back to the previous plan when the solver has no answer by then.
+        the answer); without a verified answer by then it takes the reactive mode. Ignored with
+        ``deterministic`` (work limits instead).
+    deterministic : bool
+        Replace every wall-clock limit by a work limit (solver iterations, LP re-solves, node counts),
+        so that a scenario gives the same trajectory on any machine, however loaded. Tests use it;
+        the ROS node keeps the wall-clock limit (and its own deadline) as the real-time guard.
     safety_margin : float
-        Extra clearance added to every obstacle inflation and to ``d_min`` while planning, m. It
-        absorbs the tracking error of the real robot between plan samples.
+        Clearance added to every obstacle inflation and to ``d_min`` (per robot of a pair) while
+        planning, m: it absorbs the tracking error of the real robot between plan samples.
     hard_margin : float
-        The part of ``safety_margin`` that is a hard constraint (whenever the current pose allows it),
-        m; the rest is soft, penalised per metre given up.
+        The part of ``safety_margin`` that is a hard constraint whenever the current pose allows it, m;
+        the rest is soft (penalised).
     margin_ramp : float
-        Time over which the safety margin grows from 0 to its full value along the plan, s: the
-        tracking error a margin absorbs grows with prediction time, and a robot between two samples
-        (heading fixed for its first Euler step) may not clear a full margin at once.
+        The soft margin grows from ``hard_margin`` to ``safety_margin`` over this time along the plan,
+        s: the tracking error it absorbs grows with prediction time, and a robot between two samples
+        cannot clear a full margin at once. One profile for both planners
+        (:meth:`~formation_planner.receding.RecedingPlanner.margin_profile`), each evaluating it at the
+        times of the samples it constrains.
     recovery_tolerance : float
         A robot already closer than its body clearance to an obstacle (or another robot) must not get
-        closer, up to this tolerance, m: every face within it of the best one stays usable, so a
-        robot that tracking error left a fraction of a millimetre inside can still round a corner.
+        closer, up to this tolerance, m.
     goal_margin_release : float
         Two robots both closer than this to their goals, whose goals are closer than ``d_min`` plus
         both margins, keep only the margin their goals leave (``d_min`` stays hard), m.
@@ -63,6 +127,57 @@ class MilpSettings:
     arrival_switch : float
         ... and so does a robot whose replayed plan ends farther than this from its goal while the
         rollout gets at least twice as close, m (a robot at rest near its goal, facing away).
+    ref_speed_fraction : float
+        Speed of the reference trajectory (seed C3) as a fraction of ``v_max``.
+    reactive : ReactiveSettings
+        The reactive mode (:mod:`formation_planner.reactive`): the plan taken when the optimiser has
+        no verified answer in time, and the nominal when the previous plan no longer fits the robots.
+    progress_window : float
+        Liveness monitor: when over this time no robot got ``progress_min`` closer to its goal
+        (geodesically) while some robot is short of it, the planner is stuck, s.
+    progress_min : float
+        See ``progress_window``, m.
+    stuck_hold : float
+        After a stuck verdict the reactive mode leads for this long (its plan is the nominal and, if
+        the optimiser does not improve on its progress, the plan), with the priorities rotated, s.
+    """
+
+    dt: float = _f(0.1, gt=0.0, le=2.0)
+    discretisation: str = field(default="euler", metadata={"choices": ("midpoint", "euler")})
+    horizon: int = field(default=50, metadata={"ge": 2, "le": 400})
+    time_limit: float = _f(0.065, gt=0.0)
+    deterministic: bool = False
+    safety_margin: float = _f(0.015, ge=0.0, le=0.5)
+    hard_margin: float = _f(0.005, ge=0.0)
+    margin_ramp: float = _f(0.6, ge=0.0)
+    recovery_tolerance: float = _f(0.002, ge=0.0, le=0.05)
+    goal_margin_release: float = _f(0.3, ge=0.0)
+    nominal_switch: float = _f(0.3, ge=0.0)
+    arrival_switch: float = _f(0.01, ge=0.0)
+    ref_speed_fraction: float = _f(0.9, gt=0.0, le=1.0)
+    reactive: ReactiveSettings = field(default_factory=ReactiveSettings)
+    progress_window: float = _f(4.0, gt=0.0)
+    progress_min: float = _f(0.05, gt=0.0)
+    stuck_hold: float = _f(3.0, ge=0.0)
+
+    def validate(self, where: str) -> None:
+        if self.hard_margin > self.safety_margin:
+            raise ScenarioError(
+                f"{where}.hard_margin ({self.hard_margin} m) must not exceed "
+                f"safety_margin ({self.safety_margin} m)"
+            )
+
+
+@dataclass(frozen=True)
+class MilpSettings(RecedingSettings):
+    """Receding-horizon MILP planner settings.
+
+    The fields every receding-horizon planner shares are documented in :class:`RecedingSettings`; the
+    MILP's defaults for them: ``dt`` 0.2 s, ``midpoint`` steps, ``horizon`` 14 (2.8 s), ``time_limit``
+    65 ms, ``margin_ramp`` 0.6 s.
+
+    Attributes
+    ----------
     trust_region : float
         Half-width of the box around the nominal (previous) plan in which each planned position must
         stay, m. It gives tight big-M values and lets pruning drop disjunctions that cannot matter.
@@ -94,8 +209,6 @@ class MilpSettings:
     aux_stride : int
         The reference (C3) and leader (C4) terms are summed over every ``aux_stride``-th step with
         their weights multiplied by it: a coarser quadrature of the same sums, fewer LP rows.
-    ref_speed_fraction : float
-        Speed of the reference trajectory (seed C3) as a fraction of ``v_max``.
     improve : str
         How the warm-start LP is improved: ``local`` (dual-guided search over the binaries with
         hot-started LP re-solves), ``highs`` (HiGHS branch-and-cut) or ``none``.
@@ -118,17 +231,13 @@ class MilpSettings:
         Solver threads.
     """
 
+    # shared fields (RecedingSettings) with the MILP's own defaults
     dt: float = _f(0.2, gt=0.0, le=2.0)
     discretisation: str = field(default="midpoint", metadata={"choices": ("midpoint", "euler")})
     horizon: int = field(default=14, metadata={"ge": 2, "le": 200})
     time_limit: float = _f(0.065, gt=0.0)
-    safety_margin: float = _f(0.015, ge=0.0, le=0.5)
-    hard_margin: float = _f(0.005, ge=0.0)
     margin_ramp: float = _f(0.6, ge=0.0)
-    recovery_tolerance: float = _f(0.002, ge=0.0, le=0.05)
-    goal_margin_release: float = _f(0.3, ge=0.0)
-    nominal_switch: float = _f(0.3, ge=0.0)
-    arrival_switch: float = _f(0.01, ge=0.0)
+    # the MILP's own
     trust_region: float = _f(0.5, gt=0.0)
     trust_growth: float = _f(2.0, ge=1.0)
     trust_attempts: int = field(default=2, metadata={"ge": 1, "le": 10})
@@ -141,7 +250,6 @@ class MilpSettings:
     scp_iterations: int = field(default=2, metadata={"ge": 0, "le": 20})
     scp_tolerance: float = _f(0.003, gt=0.0)
     aux_stride: int = field(default=2, metadata={"ge": 1, "le": 10})
-    ref_speed_fraction: float = _f(0.9, gt=0.0, le=1.0)
     improve: str = field(default="local", metadata={"choices": ("local", "highs", "none")})
     improve_time_limit: float = _f(0.025, gt=0.0)
     improve_by: float = _f(0.03, gt=0.0)
@@ -151,11 +259,7 @@ class MilpSettings:
     threads: int = field(default=1, metadata={"ge": 1, "le": 64})
 
     def validate(self, where: str) -> None:
-        if self.hard_margin > self.safety_margin:
-            raise ScenarioError(
-                f"{where}.hard_margin ({self.hard_margin} m) must not exceed "
-                f"safety_margin ({self.safety_margin} m)"
-            )
+        super().validate(where)
         if self.improve_time_limit > self.time_limit:
             raise ScenarioError(
                 f"{where}.improve_time_limit ({self.improve_time_limit} s) must not exceed "
@@ -164,24 +268,17 @@ class MilpSettings:
 
 
 @dataclass(frozen=True)
-class CcilqSettings:
+class CcilqSettings(RecedingSettings):
     """Receding-horizon CCILQ game planner settings (seed §2; see :mod:`formation_planner.ccilq`).
+
+    The fields every receding-horizon planner shares are documented in :class:`RecedingSettings`; the
+    CCILQ planner's defaults for them: ``dt`` 0.1 s, ``euler`` steps (the seed's eq. 5; at dt 0.1 s the
+    tracked closed loop stays within 1.5 mm of Euler plans on seed_4, while midpoint games took 18
+    instead of 7 inner iterations to converge cold on the diamond scenarios), ``horizon`` 50 (5 s),
+    ``time_limit`` 45 ms for a warm-started replan, ``margin_ramp`` 0.5 s.
 
     Attributes
     ----------
-    dt : float
-        Plan step, s.
-    discretisation : str
-        ``euler`` (the seed's eq. 5; default) or ``midpoint`` (heading at mid-step, second order).
-        The Euler chord of a turning robot misses its arc by about ``v dt sin(omega dt / 2)`` (3 mm
-        per step at 0.3 m/s, 2 rad/s and dt 0.1 s); at dt 0.1 s the tracked closed loop stays within
-        1.5 mm of Euler plans (seed_4), while midpoint games took 18 instead of 7 inner iterations
-        to converge cold on the diamond scenarios, hence the default.
-    horizon : int
-        Plan length in steps (the plan covers ``horizon * dt`` seconds); at least 50 by default.
-    time_limit : float
-        Hard wall-clock budget of a warm-started replan, s. The planner returns within it (plus a few
-        ms to package the answer), falling back to the previous plan without a verified answer.
     cold_time_limit : float
         Budget of a cold solve (first replan, after a reset or a goal change), s.
     max_iterations : int
@@ -216,29 +313,12 @@ class CcilqSettings:
         Allowed probability of violating an obstacle constraint at a step (seed eq. 7).
     delta : float
         Allowed probability of violating a robot-robot separation at a step (seed eq. 8).
-    safety_margin : float
-        Clearance added to the body radius and to ``d_min`` (per robot of a pair) while planning, m.
-    margin_ramp : float
-        Time over which the safety margin grows from 0 to its full value along the plan, s.
     soft_weight : float
         Penalty on the part of a margin that the current poses do not allow as a hard constraint,
         per m^2 per step (a robot pushed into a margin by noise is pushed back out).
-    recovery_tolerance : float
-        A robot already closer than its clearance target must not get closer, up to this, m.
     guide_margin : float
         Extra inflation of the shortest-path guidance over the planning clearance, m: room for the
         chance-constraint tightening so that the guidance's waypoints are reachable.
-    goal_margin_release : float
-        Two robots both closer than this to their goals, whose goals are closer than ``d_min`` plus
-        both margins, keep only the margin their goals leave (``d_min`` stays a constraint), m.
-    nominal_switch : float
-        A robot whose replayed previous plan ends this much farther (geodesically) from its goal
-        than a turn-and-go rollout along its shortest path takes the rollout as nominal, m.
-    arrival_switch : float
-        ... and so does a robot whose replayed plan ends farther than this from its goal while the
-        rollout gets at least twice as close, m.
-    ref_speed_fraction : float
-        Speed of the reference trajectory (seed C3) as a fraction of ``v_max``.
     heading_trust : float
         Largest heading change of one inner step at any sample, rad (linearisation trust region).
     position_trust : float
@@ -290,10 +370,13 @@ class CcilqSettings:
         Initial ADMM step of OSQP.
     """
 
+    # shared fields (RecedingSettings) with the CCILQ planner's own defaults
     dt: float = _f(0.1, gt=0.0, le=1.0)
     discretisation: str = field(default="euler", metadata={"choices": ("euler", "midpoint")})
     horizon: int = field(default=50, metadata={"ge": 2, "le": 400})
     time_limit: float = _f(0.045, gt=0.0)
+    margin_ramp: float = _f(0.5, ge=0.0)
+    # the CCILQ planner's own
     cold_time_limit: float = _f(1.0, gt=0.0)
     max_iterations: int = field(default=80, metadata={"ge": 1, "le": 10000})
     warm_iterations: int = field(default=6, metadata={"ge": 1, "le": 10000})
@@ -309,15 +392,8 @@ class CcilqSettings:
     noise_heading: float = _f(0.002, ge=0.0, le=1.0)
     epsilon: float = _f(0.05, gt=0.0, lt=0.5)
     delta: float = _f(0.05, gt=0.0, lt=0.5)
-    safety_margin: float = _f(0.015, ge=0.0, le=0.5)
-    margin_ramp: float = _f(0.5, ge=0.0)
     soft_weight: float = _f(200.0, ge=0.0)
-    recovery_tolerance: float = _f(0.002, ge=0.0, le=0.05)
     guide_margin: float = _f(0.015, ge=0.0, le=0.5)
-    goal_margin_release: float = _f(0.3, ge=0.0)
-    nominal_switch: float = _f(0.3, ge=0.0)
-    arrival_switch: float = _f(0.01, ge=0.0)
-    ref_speed_fraction: float = _f(0.9, gt=0.0, le=1.0)
     heading_trust: float = _f(0.3, gt=0.0, le=3.2)
     position_trust: float = _f(0.3, gt=0.0)
     trust_min: float = _f(0.05, gt=0.0, le=1.0)
@@ -341,6 +417,7 @@ class CcilqSettings:
     osqp_rho: float = _f(0.1, gt=0.0)
 
     def validate(self, where: str) -> None:
+        super().validate(where)
         if self.time_limit > self.cold_time_limit:
             raise ScenarioError(
                 f"{where}.time_limit ({self.time_limit} s) must not exceed "
@@ -388,6 +465,12 @@ class SimSettings:
         Standard deviation of the measured position noise, m (heading noise is this divided by 0.1 m).
     seed : int
         Seed of the noise generator.
+    barrier : BarrierSettings
+        The control-barrier safety filter every simulated robot runs on its commands, as a driver does
+        (:mod:`jetbot_driver.barrier`): on the measured poses of every robot, with the others'
+        velocities estimated from their measured positions over ``velocity_window``.
+    velocity_window : float
+        Span of the measured positions of the velocity estimates, s.
     """
 
     replan_period: float = _f(0.1, gt=0.0)
@@ -398,6 +481,8 @@ class SimSettings:
     process_noise: float = _f(0.0, ge=0.0)
     pose_noise: float = _f(0.0, ge=0.0)
     seed: int = 0
+    barrier: BarrierSettings = field(default_factory=BarrierSettings)
+    velocity_window: float = _f(0.3, gt=0.0, le=5.0)
 
     def validate(self, where: str) -> None:
         if self.step > self.replan_period:

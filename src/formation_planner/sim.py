@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from jetbot_driver.barrier import BarrierWorld, Discs, VelocityTracker, ccw, filter_commands
 from jetbot_driver.controller import TrackingGains, VelocityLimits, reference_at, tracking_command
 
 from .dynamics import integrate_exact
@@ -76,6 +77,8 @@ class SimResult:
     t_end: float
     figures: TrajectoryFigures
     wall_s: float
+    barrier_steps: int = 0  # control steps in which the safety filter changed some robot's command
+    steps: int = 0  # control steps simulated
 
     @property
     def solve_ms(self) -> FloatArray:
@@ -126,6 +129,16 @@ class _Progress:
             sys.stderr.write("\n")
 
 
+def barrier_world(scenario: Scenario) -> BarrierWorld:
+    """The safety filter's view of a scenario: its obstacles (CCW vertices), arena and ``d_min``."""
+    a = scenario.arena
+    return BarrierWorld(
+        tuple(ccw(o.vertices) for o in scenario.obstacles),
+        (a.x_min, a.x_max, a.y_min, a.y_max),
+        scenario.d_min,
+    )
+
+
 def simulate(
     scenario: Scenario,
     planner: Planner | None = None,
@@ -169,6 +182,10 @@ def simulate(
     goals = scenario.goals
     plan: Plan | None = None
     bar = _Progress(t_max, progress)
+    world = barrier_world(scenario)
+    tracker = VelocityTracker(s.velocity_window)
+    own = np.arange(R)
+    barrier_steps = 0
     wall0 = time.perf_counter()
     n_steps = math.ceil(t_max / s.step)
     reached = False
@@ -193,6 +210,14 @@ def simulate(
         for r in range(R):
             ref, vr, wr = reference_at(times_p, plan.states[r], plan.inputs[r], t)
             v[r], w[r] = tracking_command(measured[r], ref, vr, wr, g, lim)
+        # Every robot's driver filters its command on the measured poses (its own and the others').
+        tracker.add(t, measured[:, :2])
+        others = Discs.robots(measured[:, :2], tracker.velocities(), scenario.d_min)
+        safe = filter_commands(
+            measured, v, w, scenario.radii, world, others, lim.v_min, lim.v_max, s.barrier, own
+        )
+        barrier_steps += int(np.any(safe.modified))
+        v, w = safe.v, safe.omega
         state = integrate_exact(state, v, w, s.step)
         if s.process_noise > 0:
             state[:, :2] += (
@@ -223,6 +248,8 @@ def simulate(
         t_end=float(T[-1]),
         figures=fig,
         wall_s=time.perf_counter() - wall0,
+        barrier_steps=barrier_steps,
+        steps=i + 1,
     )
 
 
@@ -254,6 +281,7 @@ def summary_dict(res: SimResult) -> dict[str, Any]:
             "max": round(float(ms.max()), 2) if len(ms) else None,
         },
         "status_counts": res.status_counts(),
+        "barrier_active_fraction": round(res.barrier_steps / max(res.steps, 1), 4),
         "wall_s": round(res.wall_s, 2),
     }
 

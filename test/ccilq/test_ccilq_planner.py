@@ -33,7 +33,7 @@ def small_scenario(**planner: Any) -> Scenario:
             "obstacles": [{"vertices": [[0.7, -0.15], [1.0, -0.15], [1.0, 0.15], [0.7, 0.15]]}],
             "formation": {"leader": "a"},
             "d_min": 0.2,
-            "planner": {"kind": "ccilq", "ccilq": planner},
+            "planner": {"kind": "ccilq", "ccilq": {"deterministic": "time_limit" not in planner, **planner}},
             "sim": {"t_max": 25.0},
         }
     )
@@ -75,25 +75,28 @@ def test_small_scenario_reaches_its_goals_with_verified_consistent_plans() -> No
             assert math.isfinite(rec.stats["converge_s"])
 
 
-def test_tiny_time_limit_gives_a_safe_hold_then_the_previous_plan() -> None:
+def test_tiny_time_limit_gives_the_reactive_mode_which_moves_every_robot_safely() -> None:
     scen = small_scenario(time_limit=1e-5, cold_time_limit=1e-5)
     pl = CcilqPlanner(scen)
     first = pl.plan(0.0, scen.starts)
-    assert first.status is PlanStatus.INFEASIBLE
-    assert np.allclose(first.plan.states, scen.starts[:, None, :])  # every robot holds
-    assert np.all(first.plan.inputs == 0.0)
-    # with a normal budget a plan is made; then the budget collapses: the previous plan, trimmed
-    pl.settings = dataclasses.replace(pl.settings, time_limit=0.2, cold_time_limit=1.0)
+    assert first.status is PlanStatus.REACTIVE
+    assert np.allclose(first.plan.states[:, 0], scen.starts)
+    assert check_plan(first.plan, scen.radii, scen.obstacles, scen.arena, scen.d_min, tol=1e-6) == []
+    moved = np.linalg.norm(first.plan.states[:, -1, :2] - scen.starts[:, :2], axis=1)
+    gain = np.linalg.norm(scen.starts[:, :2] - scen.goals, axis=1) - np.linalg.norm(
+        first.plan.states[:, -1, :2] - scen.goals, axis=1
+    )
+    assert np.all(moved > 0.25) and np.all(gain > 0.25)
+    # with a normal budget a plan is made; then the budget collapses again: reactive, from the poses
+    pl.settings = dataclasses.replace(pl.settings, time_limit=0.2, cold_time_limit=1.0, deterministic=True)
     ok = pl.plan(0.0, scen.starts)
     assert ok.status in (PlanStatus.OPTIMAL, PlanStatus.FEASIBLE)
-    pl.settings = dataclasses.replace(pl.settings, time_limit=1e-5, cold_time_limit=1e-5)
+    pl.settings = dataclasses.replace(pl.settings, time_limit=1e-5, cold_time_limit=1e-5, deterministic=False)
     t = 0.35
     now = ok.plan.sample(t)
     fb = pl.plan(t, now)
-    assert fb.status is PlanStatus.FALLBACK
-    k = math.floor(t / ok.plan.dt + 1e-9)
-    assert fb.plan.t0 == pytest.approx(k * ok.plan.dt)
-    assert fb.plan.states[:, : ok.plan.horizon + 1 - k] == pytest.approx(ok.plan.states[:, k:])
+    assert fb.status is PlanStatus.REACTIVE and fb.plan.t0 == t
+    assert np.allclose(fb.plan.states[:, 0], now)
     assert check_plan(fb.plan, scen.radii, scen.obstacles, scen.arena, scen.d_min, tol=1e-6) == []
 
 

@@ -22,10 +22,13 @@ from formation_planner.settings import PlannerKind
 def scen(
     robots: list[dict[str, Any]], obstacles: list[list[list[float]]] | None = None, **kw: Any
 ) -> Scenario:
+    """A scenario; its planners run in deterministic mode (work limits) unless ``planner`` says
+    otherwise, so that what a test judges does not depend on the machine's load."""
     d: dict[str, Any] = {
         "arena": {"x": [-3.5, 3.5], "y": [-1.5, 1.5]},
         "robots": robots,
         "obstacles": [{"vertices": v} for v in obstacles or []],
+        "planner": {"milp": {"deterministic": True}, "ccilq": {"deterministic": True}},
     }
     d.update(kw)
     return scenario_from_dict(d)
@@ -55,8 +58,12 @@ def test_every_result_carries_status_and_time() -> None:
 
 def seed_like(time_limit: float | None = None) -> Scenario:
     d: dict[str, Any] = {}
-    if time_limit is not None:
-        d = {"planner": {"milp": {"time_limit": time_limit, "improve_time_limit": time_limit}}}
+    if time_limit is not None:  # a wall-clock limit that no solve can meet
+        d = {
+            "planner": {
+                "milp": {"time_limit": time_limit, "improve_time_limit": time_limit, "deterministic": False}
+            }
+        }
     return scen(
         [
             {"id": "a", "radius": 0.08, "start": [3.0, 0.41, math.pi], "goal": [-2.5, 0.41]},
@@ -67,30 +74,81 @@ def seed_like(time_limit: float | None = None) -> Scenario:
     )
 
 
-def test_tiny_time_limit_without_a_previous_plan_holds_safely() -> None:
+def _remaining(planner: MilpPlanner, poses: np.ndarray) -> np.ndarray:
+    """Geodesic length left to each goal, recomputed here on a router of the test's own."""
+    from formation_planner.guide import Router
+
+    sc = planner.scenario
+    r = Router(sc.obstacles, sc.arena, 0.08 + 0.02)
+    out = []
+    for p, g in zip(poses[:, :2], sc.goals, strict=True):
+        path = r.path(p, g)
+        out.append(float(np.sum(np.linalg.norm(np.diff(path, axis=0), axis=1))))
+    return np.array(out)
+
+
+def test_tiny_time_limit_without_a_previous_plan_takes_the_reactive_mode() -> None:
+    """No solve fits in 10 us: the robots get the reactive plan, which starts where they are, is safe on
+    raw geometry and takes every robot closer to its goal (it does not park them)."""
     s = seed_like(time_limit=1e-5)
-    res = make_planner(s).plan(0.0, s.starts)
-    assert res.status is PlanStatus.INFEASIBLE
-    assert np.allclose(res.plan.states, s.starts[:, None, :])  # every robot holds where it is
-    assert np.all(res.plan.inputs == 0)
+    planner = MilpPlanner(s)
+    res = planner.plan(0.0, s.starts)
+    assert res.status is PlanStatus.REACTIVE and "reactive mode" in res.message
+    assert np.allclose(res.plan.states[:, 0], s.starts)
     assert not check_plan(res.plan, s.radii, s.obstacles, s.arena, s.d_min)
+    before, after = _remaining(planner, s.starts), _remaining(planner, res.plan.states[:, -1])
+    assert np.all(after < before - 0.25)  # every robot moved at least 0.25 m along its way
 
 
-def test_tiny_time_limit_falls_back_to_the_previous_plan() -> None:
+def test_tiny_time_limit_after_a_plan_still_moves_every_robot_safely() -> None:
     s = seed_like()
     planner = MilpPlanner(s)
     first = planner.plan(0.0, s.starts)
     assert first.status.is_new_plan
-    planner.settings = dataclasses.replace(planner.settings, time_limit=1e-5, improve_time_limit=1e-5)
+    planner.settings = dataclasses.replace(
+        planner.settings, time_limit=1e-5, improve_time_limit=1e-5, deterministic=False
+    )
+    t = 0.45
+    now = first.plan.sample(t)
+    res = planner.plan(t, now)
+    assert res.status is PlanStatus.REACTIVE
+    assert res.plan.t0 == t and np.allclose(res.plan.states[:, 0], now)
+    assert not check_plan(res.plan, s.radii, s.obstacles, s.arena, s.d_min)
+    assert np.all(_remaining(planner, res.plan.states[:, -1]) < _remaining(planner, now) - 0.25)
+
+
+class _BrokenReactive(MilpPlanner):
+    """A planner whose reactive plan drives robot 0 through the obstacle: the recovery must not use it."""
+
+    def reactive_plan(self, t: float, x0: np.ndarray, horizon: int) -> Plan:
+        states = np.repeat(x0[:, None, :], horizon + 1, axis=1)
+        states[0, :, 0] = np.linspace(x0[0, 0], 1.5, horizon + 1)  # into the box at x in [1, 2]
+        states[0, :, 1] = 0.0
+        return Plan(self.scenario.ids, float(t), self.dt, states, np.zeros((len(x0), horizon, 2)))
+
+
+def test_an_unsafe_reactive_plan_falls_back_to_the_previous_plan_then_holds() -> None:
+    s = seed_like()
+    planner = _BrokenReactive(s)
+    first = planner.plan(0.0, s.starts)
+    assert first.status.is_new_plan
+    planner.settings = dataclasses.replace(
+        planner.settings, time_limit=1e-5, improve_time_limit=1e-5, deterministic=False
+    )
     t = 0.45
     res = planner.plan(t, first.plan.sample(t))
-    assert res.status is PlanStatus.FALLBACK
+    assert res.status is PlanStatus.FALLBACK and "reactive plan failed verification" in res.message
     # the previous plan with the steps already done dropped: same samples, same times
     k = int(t // first.plan.dt)
     assert res.plan.t0 == pytest.approx(first.plan.t0 + k * first.plan.dt)
     assert np.allclose(res.plan.states[:, : first.plan.horizon + 1 - k], first.plan.states[:, k:])
     assert np.allclose(res.plan.states[:, -1], first.plan.states[:, -1])  # ends at rest where it ended
     assert not check_plan(res.plan, s.radii, s.obstacles, s.arena, s.d_min)
+    # without a previous plan: every robot holds where it is
+    fresh = _BrokenReactive(seed_like(time_limit=1e-5))
+    hold = fresh.plan(0.0, s.starts)
+    assert hold.status is PlanStatus.INFEASIBLE
+    assert np.allclose(hold.plan.states, s.starts[:, None, :]) and np.all(hold.plan.inputs == 0)
 
 
 def test_a_robot_pushed_inside_the_margin_still_gets_a_plan_that_does_not_get_closer() -> None:

@@ -13,9 +13,22 @@ import sys
 from ..exceptions import FormationError
 from ..outputs import run_view, summary_text, write_outputs
 from ..planner import make_planner
-from ..scenario import load_scenario
+from ..scenario import Scenario, load_scenario
 from ..settings import PlannerKind
 from ..sim import report_dict, simulate
+
+
+def deterministic_scenario(scen: Scenario) -> Scenario:
+    """``scen`` with both planners in deterministic mode (work limits, no wall clock)."""
+    pl = scen.planner
+    return dataclasses.replace(
+        scen,
+        planner=dataclasses.replace(
+            pl,
+            milp=dataclasses.replace(pl.milp, deterministic=True),
+            ccilq=dataclasses.replace(pl.ccilq, deterministic=True),
+        ),
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -34,6 +47,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pose-noise", type=float, default=None, help="measured position noise (std), m")
     p.add_argument("--process-noise", type=float, default=None, help="process noise, m/sqrt(s)")
     p.add_argument("--seed", type=int, default=None, help="noise seed")
+    p.add_argument(
+        "--deterministic",
+        action="store_true",
+        help="work limits instead of wall-clock limits in the planners: the same run on any machine",
+    )
     p.add_argument("--no-gif", action="store_true", help="skip the animation")
     p.add_argument("--no-png", action="store_true", help="skip the trajectory plot")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -56,6 +74,8 @@ def main(argv: list[str] | None = None) -> int:
         }
         sim_settings = dataclasses.replace(scen.sim, **over) if over else scen.sim
         sim_settings.validate("sim")
+        if args.deterministic:
+            scen = deterministic_scenario(scen)
         planner = make_planner(scen, args.planner)
         res = simulate(scen, planner, settings=sim_settings, progress=not args.quiet)
         report = report_dict(res)
