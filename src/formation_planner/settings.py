@@ -275,7 +275,9 @@ class CcilqSettings(RecedingSettings):
     CCILQ planner's defaults for them: ``dt`` 0.1 s, ``euler`` steps (the seed's eq. 5; at dt 0.1 s the
     tracked closed loop stays within 1.5 mm of Euler plans on seed_4, while midpoint games took 18
     instead of 7 inner iterations to converge cold on the diamond scenarios), ``horizon`` 50 (5 s),
-    ``time_limit`` 45 ms for a warm-started replan, ``margin_ramp`` 0.5 s.
+    ``time_limit`` 45 ms for a warm-started replan, ``margin_ramp`` 0.5 s, and ``hard_margin`` equal to
+    ``safety_margin`` (15 mm): the game's chance constraints keep the whole margin (the soft penalty
+    alone let the plans hug the obstacles at 2 mm, with the safety filter braking 60 % of the time).
 
     Attributes
     ----------
@@ -375,6 +377,7 @@ class CcilqSettings(RecedingSettings):
     discretisation: str = field(default="euler", metadata={"choices": ("euler", "midpoint")})
     horizon: int = field(default=50, metadata={"ge": 2, "le": 400})
     time_limit: float = _f(0.045, gt=0.0)
+    hard_margin: float = _f(0.015, ge=0.0)
     margin_ramp: float = _f(0.5, ge=0.0)
     # the CCILQ planner's own
     cold_time_limit: float = _f(1.0, gt=0.0)
