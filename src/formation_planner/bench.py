@@ -13,23 +13,30 @@ Entry points
 Case format (``formation-bench --json``)::
 
     {"planner", "name", "robots", "obstacles", "replans", "median_ms", "p95_ms", "max_ms",
-     "total_s", "reached", "collisions", "status_counts", "variant", "wall_s"}
+     "total_s", "reached", "collisions", "min_obstacle_clearance_m", "min_robot_distance_m",
+     "status_counts", "variant", "wall_s", "figures"}
 
-``total_s`` is the simulated time to the goals (or to the time limit).
+``total_s`` is the simulated time to the goals (or to the time limit). ``figures`` is
+:meth:`formation_planner.metrics.RunFigures.to_dict` of the run's report: every figure recomputed from
+the raw trajectories (reached, arrival time, clearances, formation error, collision judgement,
+compute per step); ``reached`` and the two clearances above are taken from it. ``collisions`` is the
+simulator's own count of samples closer than 1 mm beyond the limits (stricter than the sweep's rule).
+:func:`run_orca_case` gives the ORCA baseline's run in the same format (``planner: "orca"``).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from .exceptions import FormationError
+from .metrics import report_figures
 from .planner import MilpPlanner, Planner, make_planner
 from .scenario import Scenario, scenario_from_dict
 from .settings import MilpSettings, PlannerKind
-from .sim import simulate
+from .sim import report_dict, simulate
 
 #: Starts and goals of the grid (those of the acceptance's naive reference, ref_milp.py: the seed's
 #: triangle plus a fourth robot), then four more for the scale row.
@@ -112,6 +119,35 @@ ABLATION: list[tuple[str, dict[str, Any]]] = [
 ]
 
 
+def with_deterministic(scenario: Scenario) -> Scenario:
+    """``scenario`` with ``deterministic = True`` in every settings block that has such a field (the
+    simulator's and each planner's): the hook for issue 8's deterministic mode.
+
+    Raises
+    ------
+    FormationError
+        When no settings block has a ``deterministic`` field yet.
+    """
+    sim, milp, ccilq = scenario.sim, scenario.planner.milp, scenario.planner.ccilq
+    found = False
+
+    def on(obj: Any) -> Any:
+        nonlocal found
+        if any(f.name == "deterministic" for f in dataclasses.fields(obj)):
+            found = True
+            return dataclasses.replace(obj, deterministic=True)
+        return obj
+
+    planner = dataclasses.replace(scenario.planner, milp=on(milp), ccilq=on(ccilq))
+    new = dataclasses.replace(scenario, sim=on(sim), planner=planner)
+    if not found:
+        raise FormationError(
+            "--deterministic: neither the simulator's nor the planners' settings have a 'deterministic' "
+            "field yet (issue 8, item 4)"
+        )
+    return new
+
+
 def make_variant(scenario: Scenario, kind: PlannerKind, overrides: dict[str, Any] | None) -> Planner:
     """A planner of ``kind``; for the MILP, ``overrides`` replace fields of its settings."""
     if kind is PlannerKind.MILP and overrides:
@@ -120,36 +156,82 @@ def make_variant(scenario: Scenario, kind: PlannerKind, overrides: dict[str, Any
     return make_planner(scenario, kind)
 
 
+def case_from_report(
+    report: dict[str, Any],
+    scenario: Scenario,
+    variant: str = "default",
+    collisions: int | None = None,
+    wall_s: float | None = None,
+) -> dict[str, Any]:
+    """A run's ``report.json`` mapping summarised in the case format, its figures recomputed from the
+    raw trajectories (:func:`formation_planner.metrics.report_figures`)."""
+    fig = report_figures(report, scenario.sim.goal_tolerance)
+    ms = fig.compute_ms
+    summary = report.get("summary", {})
+    return {
+        "planner": str(report["planner"]),
+        "name": scenario.name,
+        "variant": variant,
+        "robots": len(scenario.robots),
+        "obstacles": len(scenario.obstacles),
+        "replans": fig.replans,
+        "median_ms": round(ms["median"], 3) if ms["median"] is not None else None,
+        "p95_ms": round(ms["p95"], 3) if ms["p95"] is not None else None,
+        "max_ms": round(ms["max"], 3) if ms["max"] is not None else None,
+        "total_s": round(fig.t_end_s, 2),
+        "reached": fig.reached,
+        "collisions": int(summary.get("collisions", 0) if collisions is None else collisions),
+        "min_obstacle_clearance_m": None
+        if fig.min_obstacle_clearance_m is None
+        else round(fig.min_obstacle_clearance_m, 4),
+        "min_robot_distance_m": None
+        if fig.min_robot_distance_m is None
+        else round(fig.min_robot_distance_m, 4),
+        "status_counts": fig.status_counts,
+        "wall_s": round(float(summary.get("wall_s", 0.0) if wall_s is None else wall_s), 2),
+        "figures": fig.to_dict(),
+    }
+
+
+def _write_run(report: dict[str, Any], view: Any, out_dir: str | Path | None, gif: bool) -> None:
+    if out_dir is None:
+        return
+    from .outputs import write_outputs
+
+    write_outputs(report, view, Path(out_dir) / f"{report['scenario']}_{report['planner']}", gif=gif)
+
+
 def run_case(
     scenario: Scenario,
     kind: PlannerKind | str = PlannerKind.MILP,
     variant: str = "default",
     overrides: dict[str, Any] | None = None,
+    out_dir: str | Path | None = None,
+    gif: bool = False,
 ) -> dict[str, Any]:
-    """Run ``scenario`` closed loop and summarise it in the case format."""
+    """Run ``scenario`` closed loop and summarise it in the case format.
+
+    With ``out_dir``, the run's ``report.json`` and ``trajectories.png`` (and, with ``gif``, its
+    ``animation.gif``) go to ``out_dir/<scenario>_<planner>/``.
+    """
     k = PlannerKind(kind)
     planner = make_variant(scenario, k, overrides)
     res = simulate(scenario, planner)
-    ms = res.solve_ms
-    return {
-        "planner": k.value,
-        "name": scenario.name,
-        "variant": variant,
-        "robots": len(scenario.robots),
-        "obstacles": len(scenario.obstacles),
-        "replans": len(res.replans),
-        "median_ms": round(float(np.median(ms)), 2),
-        "p95_ms": round(float(np.percentile(ms, 95)), 2),
-        "max_ms": round(float(ms.max()), 2),
-        "total_s": round(res.t_end, 2),
-        "reached": bool(res.reached),
-        "collisions": int(res.figures.collisions),
-        "min_obstacle_clearance_m": round(res.figures.min_obstacle_clearance_m, 4)
-        if math.isfinite(res.figures.min_obstacle_clearance_m)
-        else None,
-        "min_robot_distance_m": round(res.figures.min_robot_distance_m, 4)
-        if math.isfinite(res.figures.min_robot_distance_m)
-        else None,
-        "status_counts": res.status_counts(),
-        "wall_s": round(res.wall_s, 2),
-    }
+    report = report_dict(res)
+    if out_dir is not None:
+        from .outputs import run_view
+
+        _write_run(report, run_view(res), out_dir, gif)
+    return case_from_report(report, scenario, variant, res.figures.collisions, res.wall_s)
+
+
+def run_orca_case(scenario: Scenario, out_dir: str | Path | None = None, gif: bool = False) -> dict[str, Any]:
+    """Run ``scenario`` closed loop with the ORCA baseline (:mod:`formation_planner.baseline`) and
+    summarise it in the case format (``planner: "orca"``)."""
+    from .baseline import baseline_report_dict, baseline_run_view, simulate_orca
+
+    res = simulate_orca(scenario)
+    report = baseline_report_dict(res)
+    if out_dir is not None:
+        _write_run(report, baseline_run_view(res), out_dir, gif)
+    return case_from_report(report, scenario, "default", res.figures.collisions, res.wall_s)

@@ -6,6 +6,8 @@ Entry points
     ``(name, Scenario)`` for the four formations of the seed's §2.4 (``config/scenarios/ccilq_*.yaml``:
     line 2, triangle 3, diamond 4, square 4) and the seed's obstacle scenarios (``seed_1..4``, and the
     appendix's ``line_1..3`` and ``diamond_1..3``).
+:func:`shipped_scenarios`
+    ``(name, Scenario)`` of every ``config/scenarios/*.yaml`` (the ORCA benchmark's set).
 :func:`run_ccilq_case`
     One closed-loop run with :class:`~formation_planner.ccilq_planner.CcilqPlanner`, summarised in the
     case format of the MILP benchmark plus the cold convergence figures.
@@ -83,6 +85,22 @@ def ccilq_cases(directory: Path | str | None = None) -> list[tuple[str, Scenario
     return out
 
 
+def shipped_scenarios(directory: Path | str | None = None) -> list[tuple[str, Scenario]]:
+    """``(name, Scenario)`` of every ``config/scenarios/*.yaml``, sorted by name (the ORCA benchmark's
+    and the reliability sweep's set).
+
+    Raises
+    ------
+    ScenarioError
+        When the directory has no scenario or a file is invalid (the message names it).
+    """
+    d = Path(directory) if directory is not None else SCENARIO_DIR
+    files = sorted(d.glob("*.yaml"))
+    if not files:
+        raise ScenarioError(f"no scenario files in {d} (run from a project checkout)")
+    return [(f.stem, load_scenario(f)) for f in files]
+
+
 def cold_solves(scenario: Scenario, repeats: int = COLD_REPEATS) -> list[tuple[float, int, str]]:
     """``(converge_s, iterations, status)`` of ``repeats`` cold first solves from the start poses, each
     with a fresh planner (``converge_s`` is ``inf`` when the solve did not converge)."""
@@ -100,15 +118,18 @@ def cold_solves(scenario: Scenario, repeats: int = COLD_REPEATS) -> list[tuple[f
     return runs
 
 
-def run_ccilq_case(name: str, scenario: Scenario) -> dict[str, Any]:
+def run_ccilq_case(
+    name: str, scenario: Scenario, out_dir: str | Path | None = None, gif: bool = False
+) -> dict[str, Any]:
     """Run ``scenario`` closed loop with the CCILQ planner and summarise it in the case format (that of
-    :func:`formation_planner.bench.run_case`, plus the cold convergence figures)."""
+    :func:`formation_planner.bench.run_case`, plus the cold convergence figures); ``out_dir`` and
+    ``gif`` as there."""
     wall0 = time.perf_counter()
     cold = cold_solves(scenario)
     conv = sorted(c[0] for c in cold)
     median_conv = conv[len(conv) // 2]
     rep = min(cold, key=lambda c: abs(c[0] - median_conv) if math.isfinite(c[0]) else math.inf)
-    case = run_case(scenario, PlannerKind.CCILQ)
+    case = run_case(scenario, PlannerKind.CCILQ, out_dir=out_dir, gif=gif)
     case.update(
         {
             "name": name,
