@@ -89,7 +89,8 @@ def compare_cases(cases: Sequence[dict[str, Any]]) -> dict[str, dict[str, Any]]:
     dict
         ``{planner: {"scenarios", "reached", "baseline_reached", "collided", "baseline_collided",
         "arrival_lead", "arrival_par", "arrival_behind", "arrival_ok_fraction", "formation_scenarios",
-        "formation_lead", "formation_par", "formation_behind", "median_compute_ms", "baseline_median_compute_ms"}}``.
+        "formation_lead", "formation_par", "formation_behind", "median_compute_ms",
+        "baseline_median_compute_ms"}}``.
         ``arrival_ok_fraction`` is lead + par over the scenarios the baseline reached.
     """
     table = _by_scenario(cases)
@@ -165,7 +166,8 @@ def side_by_side_markdown(cases: Sequence[dict[str, Any]]) -> str:
         "an obstacle or a pair more than 10 mm inside `d_min`. Formation error: mean distance of the",
         "followers from leader + offset over the run. Compute: wall-clock per control step (replan),",
         "median / p95 / max. Verdicts against ORCA: **lead** (earlier / lower), par (arrival at most",
-        f"{ARRIVAL_SLACK * 100:.0f} % later, the issue's allowance; formation errors within 1 mm), **behind**.",
+        f"{ARRIVAL_SLACK * 100:.0f} % later, the issue's allowance; formation errors within 1 mm),",
+        "**behind**.",
         "",
         "| scenario | method | reached | arrival s | vs ORCA | min clearance mm | min pair mm | "
         "formation error m | vs ORCA | compute ms/step |",
