@@ -97,7 +97,7 @@ class OrcaSettings:
     time_horizon_obstacles: float = _o(1.0, gt=0.0)
     neighbor_distance: float = _o(2.0, gt=0.0)
     max_neighbors: int = field(default=10, metadata={"ge": 1})
-    radius_margin: float = _o(0.0, ge=0.0, le=0.2)
+    radius_margin: float = _o(0.005, ge=0.0, le=0.2)
     guide_margin: float = _o(0.02, ge=0.0, le=0.5)
     arrival_time_constant: float = _o(0.5, gt=0.0)
     heading_gain: float = _o(4.0, gt=0.0)

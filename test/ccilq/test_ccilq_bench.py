@@ -54,19 +54,28 @@ def test_case_format() -> None:
     json.dumps(c)  # JSON-ready
 
 
-def test_cli_runs_each_case_with_both_planners_side_by_side(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_cli_runs_each_case_with_both_planners_and_the_baseline_side_by_side(tmp_path) -> None:  # type: ignore[no-untyped-def]
     out = tmp_path / "bench.json"
     assert main(["--planner", "ccilq", "--only", "ccilq_line", "--json", str(out), "--quiet"]) == 0
     cases = json.loads(out.read_text())["cases"]
-    assert [(c["planner"], c["name"]) for c in cases] == [("ccilq", "ccilq_line"), ("milp", "ccilq_line")]
+    assert [(c["planner"], c["name"]) for c in cases] == [
+        ("ccilq", "ccilq_line"),
+        ("milp", "ccilq_line"),
+        ("orca", "ccilq_line"),
+    ]
     for c in cases:
         assert c["reached"] and c["collisions"] == 0
     assert "converge_s" in cases[0] and "converge_s" not in cases[1]
-    table = out.with_suffix(".md").read_text().splitlines()
-    rows = [line for line in table if line.startswith("|")]
-    assert len(rows) == 4  # header, separator, two cases
+    text = out.with_suffix(".md").read_text()
+    main_table, side = text.split("## Side by side")
+    rows = [line for line in main_table.splitlines() if line.startswith("|")]
+    assert len(rows) == 5  # header, separator, three cases
     assert len({line.count("|") for line in rows}) == 1  # every row has the header's columns
     assert "8.0 s" in rows[2] and "| - | - | - |" in rows[3]  # the seed's figure on the CCILQ row only
+    side_rows = [line for line in side.splitlines() if line.startswith("|")]
+    assert len(side_rows) == 5 and side_rows[2].startswith("| ccilq_line | milp |")
     args = ["--planner", "ccilq", "--only", "ccilq_line", "--no-milp", "--json", str(out), "--quiet"]
     assert main(args) == 0
+    assert [c["planner"] for c in json.loads(out.read_text())["cases"]] == ["ccilq", "orca"]
+    assert main([*args, "--no-compare"]) == 0
     assert [c["planner"] for c in json.loads(out.read_text())["cases"]] == ["ccilq"]
