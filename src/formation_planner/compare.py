@@ -165,9 +165,9 @@ def side_by_side_markdown(cases: Sequence[dict[str, Any]]) -> str:
         "smallest centre distance (the limit is `d_min`); **COLLISION** marks a body more than 5 mm inside",
         "an obstacle or a pair more than 10 mm inside `d_min`. Formation error: mean distance of the",
         "followers from leader + offset over the run. Compute: wall-clock per control step (replan),",
-        "median / p95 / max. Verdicts against ORCA: **lead** (earlier / lower), par (arrival at most",
-        f"{ARRIVAL_SLACK * 100:.0f} % later, the issue's allowance; formation errors within 1 mm),",
-        "**behind**.",
+        "median / p95 / max. Verdicts against ORCA: **lead** (earlier / lower), **behind**, or par",
+        f"(arrival at most {ARRIVAL_SLACK * 100:.0f} % later, the issue's allowance; formation errors within "
+        f"{FORMATION_TIE_M * 1000:.0f} mm).",
         "",
         "| scenario | method | reached | arrival s | vs ORCA | min clearance mm | min pair mm | "
         "formation error m | vs ORCA | compute ms/step |",
