@@ -259,6 +259,10 @@ class RecedingPlanner:
         # temporary goals of robots that give way: index -> (goal (2,), the robot they make way for,
         # time set, s)
         self.detours: dict[int, tuple[FloatArray, int, float]] = {}
+        self._paths_cache: tuple[tuple[bytes, bytes], list[FloatArray]] | None = None
+        #: Compute the reactive plan when the solver has no verified answer (False in a deadline
+        #: worker, whose caller has its own: the answer is then a hold, INFEASIBLE, at once).
+        self.recover_locally = True
 
     @property
     def dt(self) -> float:
@@ -311,12 +315,16 @@ class RecedingPlanner:
     def paths(self, p0: FloatArray, goals: FloatArray | None = None) -> list[FloatArray]:
         """Each robot's shortest obstacle-free path from ``p0`` (R, 2) to its goal (default: the goals
         in force, :attr:`goals`)."""
-        out: list[FloatArray] = [np.zeros((1, 2))] * len(self.scenario.robots)
         goals = self.goals if goals is None else goals
+        key = (np.asarray(p0, dtype=float).tobytes(), np.asarray(goals, dtype=float).tobytes())
+        if self._paths_cache is not None and self._paths_cache[0] == key:
+            return list(self._paths_cache[1])
+        out: list[FloatArray] = [np.zeros((1, 2))] * len(self.scenario.robots)
         for router, idx in self._by_router():
             for r, path in zip(idx, router.paths(p0[idx], goals[idx]), strict=True):
                 out[int(r)] = path
-        return out
+        self._paths_cache = (key, out)  # the same replan asks again (reference, reactive, give-way)
+        return list(out)
 
     def reference(self, p0: FloatArray, dt: float, N: int, speed: float) -> FloatArray:
         """Reference positions (R, N, 2) at steps 1..N along each robot's shortest path to its goal."""
@@ -673,6 +681,9 @@ class RecedingPlanner:
         """No verified solver plan (or ``stuck``): the reactive plan (REACTIVE), else the previous plan
         trimmed (FALLBACK), else every robot holds (INFEASIBLE)."""
         N = self.settings.horizon
+        if not (self.recover_locally or stuck):
+            hold = Plan.at_rest(self.scenario.ids, t, self.dt, N, x0)
+            return PlanResult(PlanStatus.INFEASIBLE, hold, time.perf_counter() - t_start, why, None, stats)
         plan = self.reactive_plan(t, x0, N)
         bad = self.verify(plan, clear)
         if not bad:
@@ -687,6 +698,16 @@ class RecedingPlanner:
             )
         hold = Plan.at_rest(self.scenario.ids, t, self.dt, N, x0)
         return self.accept(PlanStatus.INFEASIBLE, hold, t_start, f"no safe plan, holding: {why}", None, stats)
+
+    def safe_fallback(self, t: float, poses: ArrayLike, why: str, t_start: float | None = None) -> PlanResult:
+        """What :meth:`recover` gives from ``poses`` at ``t`` without any solve: the reactive plan, else
+        the previous plan trimmed, else a hold (verified on raw geometry)."""
+        t0 = time.perf_counter() if t_start is None else t_start
+        x0 = poses_array(self.scenario, poses).copy()
+        if self.last_plan is not None and self.last_plan.ids == self.scenario.ids:
+            self.wrap_headings(x0, self.last_plan.sample(t)[:, 2])
+        clear = self.clearances(x0, self.dt * np.arange(self.settings.horizon))
+        return self.recover(t, x0, clear, why, t0, {})
 
     # -- helpers for the nominal of the subclasses ------------------------------------------------
 

@@ -101,6 +101,15 @@ class Formation:
     leader: str
     offsets: Mapping[str, tuple[float, float]] = field(default_factory=lambda: MappingProxyType({}))
 
+    def __reduce__(self) -> tuple[type[Formation], tuple[str, Mapping[str, tuple[float, float]]]]:
+        # a read-only mapping does not pickle: ship a copy (scenarios go to the solver process)
+        return (_formation, (self.leader, dict(self.offsets)))  # type: ignore[return-value]
+
+
+def _formation(leader: str, offsets: dict[str, tuple[float, float]]) -> Formation:
+    """Unpickle a :class:`Formation` (its offsets read-only again)."""
+    return Formation(leader, MappingProxyType(offsets))
+
 
 @dataclass(frozen=True)
 class Weights:

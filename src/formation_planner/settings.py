@@ -62,10 +62,10 @@ class ReactiveSettings:
         Within this path length of its goal a robot no longer turns towards it, m.
     """
 
-    horizon: float = field(default=2.0, metadata={"gt": 0.0, "le": 60.0})
-    speeds: int = field(default=5, metadata={"ge": 2, "le": 50})
-    turn_rates: int = field(default=9, metadata={"ge": 3, "le": 101})
-    probes: int = field(default=16, metadata={"ge": 4, "le": 128})
+    horizon: float = field(default=1.2, metadata={"gt": 0.0, "le": 60.0})
+    speeds: int = field(default=4, metadata={"ge": 2, "le": 50})
+    turn_rates: int = field(default=7, metadata={"ge": 3, "le": 101})
+    probes: int = field(default=12, metadata={"ge": 4, "le": 128})
     lookahead: float = field(default=0.3, metadata={"gt": 0.0, "le": 5.0})
     turn_cost: float = field(default=0.3, metadata={"ge": 0.0})
     turn_in_place: float = field(default=1.2, metadata={"gt": 0.0, "le": 3.2})
