@@ -25,14 +25,5 @@
     cmd_vel_stamped: false         # true: publish geometry_msgs/TwistStamped (Nav2, ros2_control)
     base_frame: base_link          # frame_id of a stamped command
     status_period_s: 0.5           # s: driver_status period (also sent on every change)
-    motors:
-      backend: none                # none (publish cmd_vel only) | motorkit (Adafruit motor HAT, [jetbot] extra)
-      wheel_separation_m: 0.1016   # m
-      wheel_diameter_m: 0.060325   # m
-      max_wheel_speed_radps: 20.0  # rad/s of a wheel at throttle 1 (calibrate on your robot)
-      left_channel: 1              # motor HAT channel of the left wheel (1..4)
-      right_channel: 2             # motor HAT channel of the right wheel (1..4)
-      i2c_address: 96              # 0x60, the HAT's default
-      left_scale: 1.0              # trim of the left motor (-1 reverses it)
-      right_scale: 1.0             # trim of the right motor (-1 reverses it)
-      min_throttle: 0.0            # dead band: smallest non-zero throttle sent
+    diagnostics_period_s: 1.0      # s: period of the report on /diagnostics
+# The motors are not the driver's: jetbot-motors drives them from cmd_vel (config/ros/motors.yaml).

@@ -13,3 +13,20 @@
     use_scenario_goals: false      # true: the scenario file's goals are in force from the start
     safety_margin_m: -1.0          # m: MILP safety_margin override (negative: the scenario's)
     time_limit_s: 0.0              # s: MILP time_limit per replan override (0: the scenario's)
+    goal_state_file: auto          # last accepted goal, for a restart ("auto": $XDG_STATE_HOME/formation-stack/
+                                   #   planner_goal_domain<ROS_DOMAIN_ID>.json; "": not kept)
+    restore_goal: true             # on start, resume the goal of goal_state_file
+    restore_goal_max_age_s: 600.0  # s: ...if a planner had it in force at most this long ago
+    goal_state_period_s: 5.0       # s: goal_state_file is rewritten this often while a goal is in force
+    diagnostics_period_s: 1.0      # s: period of the report on /diagnostics
+    fallback_warn_fraction: 0.25   # diagnostics WARN when more of the recent replans fell back
+    uncontrolled:                  # a robot whose measured motion leaves its plan (formation_planner.ros.tracking)
+      enabled: true
+      position_error_p99_m: 0.03   # m: p99 of the position error of robots following their plans (measured)
+      velocity_error_p99_mps: 0.05 # m/s: p99 of the velocity error (measured)
+      threshold_multiple: 3.0      # beyond this multiple of either p99 -> leaving its plan
+      lookback_s: 0.5              # s: position error against the plan in force this long before the pose
+      window_s: 0.4                # s: least-squares velocity over this window of poses
+      persist_s: 0.2               # s: beyond a threshold this long -> uncontrolled
+      clear_s: 1.0                 # s: within both thresholds this long -> controlled again
+      grace_s: 1.0                 # s: nothing judged this long after the e-stop is released

@@ -10,6 +10,7 @@
     process_noise: 0.0             # m/sqrt(s): position noise of the motion while moving
     slip: 0.0                      # fraction of commanded v and omega lost (0 <= slip < 1)
     cmd_latency_s: 0.0             # s: cmd_vel arrival -> wheels follow it
+    cmd_timeout_s: 0.25            # s: no cmd_vel for this long -> the robot stops (jetbot-motors' default)
     pose_latency_s: 0.0            # s: capture (the stamp) -> publication, like a tracker's processing
     seed: 0                        # noise seed
     publish_pose: true             # false: poses only from a tracker rendering /<id>/ground_truth

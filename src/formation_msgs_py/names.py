@@ -23,12 +23,17 @@ topic                     type                             meaning
 ========================  ===============================  ==========================================
 
 QoS (see the ``*_QOS`` settings below; :mod:`formation_msgs_py.qos` builds the rclpy profiles): poses and
-ground truth best effort, plans and commands reliable, goal / status / markers / driver status reliable
-and transient local on the publishing side. Every subscriber uses the same settings with VOLATILE
-durability (:func:`subscription_qos`), which matches any publisher, ``ros2 topic pub`` included.
+ground truth best effort, plans and commands reliable, goal / e-stop / status / markers / driver status
+reliable and transient local on the publishing side. Subscribers take their side from
+:func:`subscription_qos`: TRANSIENT_LOCAL where a late joiner must see the last message (the goal and
+the e-stop: a planner that restarts sees the goal still published, a driver that restarts sees a
+standing stop), VOLATILE everywhere else (matches any publisher). A transient-local subscriber does
+not match a volatile publisher, so ``ros2 topic pub`` to ``/formation/goal`` or ``/formation/estop``
+needs ``--qos-durability transient_local --qos-reliability reliable``.
 
-Node names: ``formation_planner``, ``jetbot_driver``, ``formation_sim``, ``formation_record``,
-``formation_replay``, ``formation_goal``, ``formation_demo`` (constants ``*_NODE`` below).
+Node names: ``formation_planner``, ``jetbot_driver``, ``jetbot_motors``, ``formation_sim``,
+``formation_record``, ``formation_replay``, ``formation_goal``, ``formation_estop``, ``formation_demo``
+(constants ``*_NODE`` below).
 """
 
 from __future__ import annotations
@@ -80,6 +85,9 @@ class QosSettings:
     depth: int
     reliable: bool
     transient_local: bool
+    #: Subscribers ask for TRANSIENT_LOCAL too (late joiners get the last message); only meaningful
+    #: with ``transient_local`` publishers (see :func:`subscription_qos`).
+    latched_subscribers: bool = False
 
 
 #: Poses: a fresh pose matters more than every pose (sensor data semantics).
@@ -87,14 +95,15 @@ POSE_QOS = QosSettings(depth=5, reliable=False, transient_local=False)
 #: Plans and commands: small, every one matters, no history for late joiners.
 PLAN_QOS = QosSettings(depth=5, reliable=True, transient_local=False)
 CMD_QOS = QosSettings(depth=5, reliable=True, transient_local=False)
-#: Goals and status: latched, so a late subscriber sees the last one.
-GOAL_QOS = QosSettings(depth=5, reliable=True, transient_local=True)
+#: Goals and status: latched, so a late subscriber sees the last one. The goal's subscribers are
+#: transient local too: a planner that (re)starts while a goal sender still publishes gets its goal.
+GOAL_QOS = QosSettings(depth=5, reliable=True, transient_local=True, latched_subscribers=True)
 STATUS_QOS = QosSettings(depth=5, reliable=True, transient_local=True)
 MARKERS_QOS = QosSettings(depth=1, reliable=True, transient_local=True)
 IMAGE_QOS = QosSettings(depth=2, reliable=False, transient_local=False)
-#: Emergency stop: reliable and transient local on both sides (subscribers use it as it is, not
-#: :func:`subscription_qos`), so a node that starts (or restarts) while a stop stands sees it at once.
-ESTOP_QOS = QosSettings(depth=1, reliable=True, transient_local=True)
+#: Emergency stop: reliable and transient local on both sides, so a node that starts (or restarts)
+#: while a stop stands (its publisher is still running) sees it at once.
+ESTOP_QOS = QosSettings(depth=1, reliable=True, transient_local=True, latched_subscribers=True)
 #: Diagnostics: the form every ROS driver uses (reliable, volatile, a short history).
 DIAGNOSTICS_QOS = QosSettings(depth=10, reliable=True, transient_local=False)
 
@@ -122,6 +131,8 @@ RECORD_NODE = "formation_record"
 REPLAY_NODE = "formation_replay"
 GOAL_NODE = "formation_goal"
 DEMO_NODE = "formation_demo"
+MOTORS_NODE = "jetbot_motors"
+ESTOP_NODE = "formation_estop"
 
 #: Ground truth: like poses (the synthetic camera wants the newest one).
 GROUND_TRUTH_QOS = QosSettings(depth=5, reliable=False, transient_local=False)
@@ -139,9 +150,14 @@ def relative(topic: str) -> str:
 
 
 def subscription_qos(s: QosSettings) -> QosSettings:
-    """The subscriber side of ``s``: same depth and reliability, VOLATILE durability (matches any
-    publisher; a transient-local subscriber would not match a volatile one such as ``ros2 topic pub``)."""
-    return QosSettings(depth=s.depth, reliable=s.reliable, transient_local=False)
+    """The subscriber side of ``s``: same depth and reliability; TRANSIENT_LOCAL durability when ``s``
+    says its late joiners must see the last message (``latched_subscribers``: the goal, the e-stop),
+    else VOLATILE (matches any publisher; a transient-local subscriber does not match a volatile
+    publisher such as a plain ``ros2 topic pub``)."""
+    latched = s.transient_local and s.latched_subscribers
+    return QosSettings(
+        depth=s.depth, reliable=s.reliable, transient_local=latched, latched_subscribers=latched
+    )
 
 
 #: Per-robot topic suffix -> (message type, publisher QoS).

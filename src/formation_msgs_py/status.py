@@ -21,7 +21,13 @@ key                    meaning
                        ``infeasible``)
 ``solve_ms``           rolling figures of the last replans: ``{count, last, median, p95, max}``
 ``goal_errors_m``      distance of each robot from its goal, m (robots with a pose and a goal)
+``estop``              true while ``/formation/estop`` stands (state ``estopped``)
+``uncontrolled``       robots whose measured motion has left their plan: ``{id: {v: [vx, vy],
+                       position_error_m, velocity_error_mps, since}}`` (estimated velocity, m/s)
 =====================  ==================================================================================
+
+``goal.source`` says where the goal in force came from: ``topic``, ``scenario file`` or ``state file``
+(restored by a restarted planner).
 """
 
 from __future__ import annotations
@@ -43,6 +49,7 @@ class PlannerState(str, Enum):
     PLANNING = "planning"  # replanning towards the goal, publishing every robot's plan
     HOLDING = "holding"  # a robot's pose is stale: it is an obstacle, every other robot holds
     GOAL_REACHED = "goal_reached"  # every robot is within the goal tolerance: holding there
+    ESTOPPED = "estopped"  # /formation/estop is true: every robot holds in place until a release
     ERROR = "error"  # the planner raised: no plans are published (drivers stop on their timeout)
 
 
@@ -63,6 +70,8 @@ class PlannerStatus:
     replan: Mapping[str, Any] | None = None
     solve_ms: Mapping[str, Any] = field(default_factory=dict)
     goal_errors_m: Mapping[str, float] = field(default_factory=dict)
+    estop: bool = False
+    uncontrolled: Mapping[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -80,6 +89,8 @@ class PlannerStatus:
             "replan": _plain(self.replan),
             "solve_ms": _plain(self.solve_ms),
             "goal_errors_m": {k: round(float(v), 4) for k, v in self.goal_errors_m.items()},
+            "estop": self.estop,
+            "uncontrolled": _plain(self.uncontrolled),
         }
 
     def to_json(self) -> str:
@@ -104,6 +115,8 @@ class PlannerStatus:
             replan=d.get("replan"),
             solve_ms=d.get("solve_ms") or {},
             goal_errors_m=d.get("goal_errors_m") or {},
+            estop=bool(d.get("estop", False)),
+            uncontrolled=d.get("uncontrolled") or {},
         )
 
     @staticmethod

@@ -1,16 +1,18 @@
-"""``jetbot-driver``: one JetBot's driver (tracking controller + safety gate + motors) as a ROS 2 node.
+"""``jetbot-driver``: one JetBot's driver (tracking controller + safety gate + e-stop) as a ROS 2 node.
 
 Usage (one per robot, the namespace is the robot id)::
 
     jetbot-driver --ros-args -r __ns:=/jetbot1
     jetbot-driver --ros-args -r __ns:=/jetbot1 --params-file config/ros/driver.yaml
-    jetbot-driver --ros-args -r __ns:=/jetbot1 -p motors.backend:=motorkit -p limits.v_max:=0.25
+    jetbot-driver --ros-args -r __ns:=/jetbot1 -p limits.v_max:=0.25
 
 With no parameters file every parameter takes its documented default (``config/ros/driver.yaml``
-lists them): 20 Hz control, pose timeout 0.5 s, plan timeout 1.5 s, no motor backend (publish
-``cmd_vel`` only). SIGINT or SIGTERM: zero velocity is published and the motors stopped before exit.
+lists them): 20 Hz control, pose timeout 0.5 s, plan timeout 1.5 s. The driver publishes ``cmd_vel``;
+``jetbot-motors`` (beside it on the robot) drives the wheels from it. ``/formation/estop`` true:
+zero at once, until a false. SIGINT or SIGTERM: zero velocity is published before exit.
 
-Exit status: 0 after a signal, 1 when a callback failed, 2 for bad parameters or a missing backend.
+Exit status: 0 after a signal, 1 when a callback failed, 2 for bad parameters (``motors.*``
+parameters included: they belong to ``jetbot-motors``).
 
 Entry point: :func:`main`.
 """

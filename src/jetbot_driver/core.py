@@ -79,6 +79,7 @@ class DriverCore:
         self.plan_stamp: float | None = None
         self.plan_received: float | None = None
         self.shutting_down = False
+        self.estop = False  # /formation/estop engaged: zero until released
         self.last: DriverCommand = DriverCommand(0.0, 0.0, StopReason.NO_POSE)
         self._sent: deque[tuple[float, float, float]] = deque(maxlen=_HISTORY)
 
@@ -105,6 +106,8 @@ class DriverCore:
     def gate(self, now: float) -> StopReason | None:
         if self.shutting_down:
             return StopReason.SHUTDOWN
+        if self.estop:
+            return StopReason.ESTOP
         end = float(self.plan_times[-1]) if self.plan_times is not None else None
         return safety_gate(
             now,
@@ -159,5 +162,6 @@ class DriverCore:
             "plan_remaining_s": None
             if self.plan_times is None
             else round(float(self.plan_times[-1]) - now, 3),
+            "estop": self.estop,
             "stamp": round(now, 6),
         }

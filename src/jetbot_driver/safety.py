@@ -5,6 +5,8 @@
 * it has no pose yet (``no_pose``) or its newest pose is older than ``pose_timeout_s`` (``pose_stale``);
 * it has no plan (``no_plan``), its plan is older than ``plan_timeout_s`` (``plan_stale``) or its plan
   has ended (``plan_finished``);
+* the emergency stop on ``/formation/estop`` is engaged (``estop``, checked first after ``shutdown``;
+  set by the node until a release arrives);
 * the driver is shutting down (``shutdown``, set by the node itself).
 
 Ages are checked both ways: by the message's stamp against the node's clock (the pose was captured, the
@@ -27,6 +29,7 @@ class StopReason(str, Enum):
     NO_PLAN = "no_plan"
     PLAN_STALE = "plan_stale"
     PLAN_FINISHED = "plan_finished"
+    ESTOP = "estop"
     SHUTDOWN = "shutdown"
 
 

@@ -50,9 +50,9 @@ def test_null_backend_keeps_the_throttles():
     assert b.throttles == (0.0, 0.0) and b.stopped
 
 
-def test_the_driver_needs_no_solver_stack():
-    """A JetBot installs the core dependencies and rclpy only: the driver node must import without
-    scipy, highspy, osqp, matplotlib, OpenCV or rosbags, and without the planner."""
+def test_the_driver_and_the_motors_node_need_no_solver_stack():
+    """A JetBot installs the core dependencies and rclpy only: the driver and the motors node must import
+    without scipy, highspy, osqp, matplotlib, OpenCV or rosbags, and without the planner."""
     import subprocess
 
     pytest.importorskip("rclpy", reason="rclpy (the ros extra) is not installed")
@@ -60,13 +60,32 @@ def test_the_driver_needs_no_solver_stack():
         "import sys\n"
         "for m in ('scipy', 'highspy', 'osqp', 'matplotlib', 'cv2', 'rosbags', 'PIL'):\n"
         "    sys.modules[m] = None\n"
-        "import jetbot_driver.node, jetbot_driver.cli\n"
+        "import jetbot_driver.node, jetbot_driver.cli, jetbot_driver.motors_node, jetbot_driver.motors_cli\n"
         "from formation_planner.config import from_mapping\n"
-        "from jetbot_driver.settings import DriverSettings\n"
-        "s = from_mapping(DriverSettings, {'limits': {'v_max': 0.25}, 'motors': {'backend': 'none'}}, 'p')\n"
+        "from jetbot_driver.settings import DriverSettings, MotorsNodeSettings\n"
+        "s = from_mapping(DriverSettings, {'limits': {'v_max': 0.25}}, 'p')\n"
         "assert s.limits.v_max == 0.25\n"
+        "m = from_mapping(MotorsNodeSettings, {'cmd_timeout_s': 0.3, 'motors': {'backend': 'none'}}, 'p')\n"
+        "assert m.cmd_timeout_s == 0.3\n"
         "assert 'formation_planner.planner' not in sys.modules\n"
         "assert 'formation_planner.milp' not in sys.modules\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+
+
+def test_the_motor_gate_backends_and_motors_off_need_neither_numpy_nor_ros():
+    """The decisions that zero the wheels, the HAT backend and ``jetbot-motors-off`` import nothing heavy
+    (numpy only comes in with rclpy's message packages)."""
+    import subprocess
+
+    code = (
+        "import sys\n"
+        "for m in ('numpy', 'rclpy', 'scipy', 'yaml'):\n"
+        "    sys.modules[m] = None\n"
+        "import jetbot_driver.motors, jetbot_driver.backends, jetbot_driver.health, jetbot_driver.motors_cli\n"
+        "from jetbot_driver.motors import MotorGate\n"
+        "assert MotorGate(0.25).on_command(0.1, 0.0, 1.0) is not None\n"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr

@@ -6,6 +6,10 @@ Isolation: every process started here gets ``ROS_DOMAIN_ID`` = ``pid % 90 + 5`` 
 environment, and every in-process context starts in that domain on localhost, whatever the calling
 shell has set (a lab's domain is never touched). Processes start in their own sessions; teardown sends
 SIGINT to each process group, then SIGKILL, and checks that no group member is left.
+
+State files: a planner keeps its last goal under ``$XDG_STATE_HOME`` (``goal_state_file: auto``); every
+process started here gets its own (under its test's log directory) and every test its own for
+in-process nodes, so no test resumes another's goal and none touches the user's ``~/.local/state``.
 """
 
 from __future__ import annotations
@@ -69,6 +73,7 @@ class Procs:
 
     def start(self, name: str, cmd: list[str], **env: str) -> subprocess.Popen[bytes]:
         log = (self.log_dir / f"{name}.log").open("wb")
+        env.setdefault("XDG_STATE_HOME", str(self.log_dir / "state"))
         p = subprocess.Popen(
             cmd,
             stdout=log,
@@ -116,6 +121,12 @@ class Procs:
         time.sleep(0.1)
         left = [n for n, p in self.procs.items() if group_alive(p.pid)]
         assert not left, f"processes left running: {left}"
+
+
+@pytest.fixture(autouse=True)
+def _own_state_home(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """In-process nodes of this test keep their state files in the test's directory."""
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state_in_process"))
 
 
 @pytest.fixture

@@ -57,8 +57,8 @@ def lab(**kw) -> SimLab:
     )
 
 
-def test_commands_integrate_exactly_and_persist():
-    s = lab()
+def test_commands_integrate_exactly_and_persist_until_their_timeout():
+    s = lab(cmd_timeout_s=5.0)
     s.command("a", 0.2, 0.0, 10.0)
     s.command("b", 0.1, 0.5, 10.0)
     s.advance(11.0)
@@ -70,8 +70,43 @@ def test_commands_integrate_exactly_and_persist():
     assert s.current_command("a") == (0.2, 0.0)
 
 
+def test_a_robot_stops_cmd_timeout_s_after_its_last_command_like_jetbot_motors():
+    from jetbot_driver.motor_settings import MotorsNodeSettings
+
+    assert SimNodeSettings().cmd_timeout_s == MotorsNodeSettings().cmd_timeout_s == 0.25
+    s = lab(cmd_latency_s=0.1)
+    for k in range(10):  # 20 Hz commands for 0.5 s, then silence
+        s.command("a", 0.2, 0.0, 10.0 + 0.05 * k)
+    s.advance(10.3)  # the commands keep it going (none is 0.25 s old yet)
+    assert s.truth()[0, 0] == pytest.approx(0.2 * 0.2)
+    s.advance(13.0)
+    # the last command (10.45 s) took effect at 10.55 s and timed out 0.25 s later
+    assert s.truth()[0, 0] == pytest.approx(0.2 * (10.8 - 10.1))
+    assert s.current_command("a") == (0.0, 0.0) and s.timeouts == 1
+    s.command("a", 0.1, 0.0, 13.0)  # the next command drives it again
+    s.advance(13.2)
+    assert s.truth()[0, 0] == pytest.approx(0.2 * 0.7 + 0.1 * 0.1)
+
+
+def test_the_estop_stops_every_robot_and_commands_are_ignored_until_the_release():
+    s = lab(cmd_timeout_s=5.0)
+    s.command("a", 0.2, 0.0, 10.0)
+    s.command("b", 0.2, 0.0, 10.0)
+    s.estop(True, 10.5)
+    s.command("a", 0.3, 0.0, 10.6)  # ignored while stopped
+    s.advance(12.0)
+    assert s.truth()[0, 0] == pytest.approx(0.1)
+    assert s.truth()[1, :2] == pytest.approx([1.0, 1.1])
+    s.estop(False, 12.0)
+    s.advance(12.5)  # released: still at rest until a new command
+    assert s.truth()[0, 0] == pytest.approx(0.1)
+    s.command("a", 0.2, 0.0, 12.5)
+    s.advance(13.0)
+    assert s.truth()[0, 0] == pytest.approx(0.2)
+
+
 def test_command_changes_take_effect_at_their_time():
-    s = lab()
+    s = lab(cmd_timeout_s=5.0)
     s.command("a", 0.2, 0.0, 10.0)
     s.command("a", 0.0, 0.0, 10.5)
     s.advance(12.0)
@@ -79,7 +114,7 @@ def test_command_changes_take_effect_at_their_time():
 
 
 def test_latency_and_slip():
-    s = lab(cmd_latency_s=0.25, slip=0.2)
+    s = lab(cmd_latency_s=0.25, slip=0.2, cmd_timeout_s=5.0)
     s.command("a", 0.2, 0.0, 10.0)
     s.advance(11.0)
     assert s.truth()[0, 0] == pytest.approx(0.2 * 0.8 * 0.75)

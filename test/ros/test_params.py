@@ -11,7 +11,7 @@ import yaml
 
 from formation_msgs_py.runtime import settings_parameters
 from formation_planner.ros.settings import PlannerNodeSettings, SimNodeSettings
-from jetbot_driver.settings import DriverSettings
+from jetbot_driver.settings import DriverSettings, MotorsNodeSettings
 
 from .conftest import REPO, Procs, ros_env, script, wait_until
 
@@ -27,7 +27,13 @@ def flatten(d: dict, prefix: str = "") -> dict:
 
 
 @pytest.mark.parametrize(
-    ("name", "cls"), [("driver", DriverSettings), ("planner", PlannerNodeSettings), ("sim", SimNodeSettings)]
+    ("name", "cls"),
+    [
+        ("driver", DriverSettings),
+        ("motors", MotorsNodeSettings),
+        ("planner", PlannerNodeSettings),
+        ("sim", SimNodeSettings),
+    ],
 )
 def test_parameter_file_lists_every_parameter_with_its_default(name, cls):
     data = yaml.safe_load((REPO / "config" / "ros" / f"{name}.yaml").read_text())
@@ -58,9 +64,14 @@ def test_driver_reads_a_params_file_and_overrides(procs: Procs):
             "parameter timeouts.pose_timeout_s",
         ),
         (
-            ["jetbot-driver", "--ros-args", "-p", "motors.backend:=servo"],
+            ["jetbot-motors", "--ros-args", "-p", "motors.backend:=servo"],
             "parameter motors.backend must be one of",
         ),
+        (
+            ["jetbot-driver", "--ros-args", "-p", "motors.backend:=motorkit"],
+            "belong to jetbot-motors now",
+        ),
+        (["jetbot-motors", "--ros-args", "-p", "cmd_timeout_s:=0"], "parameter cmd_timeout_s"),
         (["formation-planner", "--ros-args", "-p", "scenario_file:=nowhere.yaml"], "scenario_file: no file"),
         (["formation-sim-node", "--ros-args", "-p", "robots:=[jetbot9]"], "unknown robot(s) ['jetbot9']"),
         (["jetbot-driver", "--verbose"], "unexpected arguments ['--verbose']"),

@@ -9,7 +9,9 @@ Usage::
 What it does:
 
 1. starts ``formation-sim-node``, ``formation-planner`` and one ``jetbot-driver`` per robot (namespace
-   = robot id) as separate processes, each in its own process group, logs in ``DIR/logs/``; with
+   = robot id) as separate processes, each in its own process group, logs in ``DIR/logs/``; the
+   simulated robots behave like JetBots running ``jetbot-motors`` with its defaults (they stop
+   ``cmd_timeout_s`` = 0.25 s after their last command, and on ``/formation/estop``); with
    ``--camera synthetic`` also ``overhead-tracker`` on its synthetic camera, and the simulator then
    publishes only ``/<id>/ground_truth``: poses reach the planner through rendered frames only;
 2. records the stack's topics in-process (:class:`formation_planner.ros.record.Recorder`) to
@@ -270,6 +272,9 @@ def main(argv: list[str] | None = None) -> int:
         "-p", f"scenario_file:={scen_path}",
         "-p", f"planner:={args.planner}",
         "-p", f"goal_tolerance_m:={GOAL_TOLERANCE_M}",
+        # the run sends its own goal: keep its state file in its logs, restore nothing
+        "-p", f"goal_state_file:={(log_dir / 'planner_goal.json').resolve()}",
+        "-p", "restore_goal:=false",
     ]  # fmt: skip
     tracker_cmd: list[str] | None = None
     if args.camera == "synthetic":

@@ -13,11 +13,15 @@ Topics (relative names, so ``-r __ns:=/lab`` moves them all; types and QoS in
 topic                      type                             direction
 =========================  ===============================  ===========================================
 ``<id>/pose``              geometry_msgs/PoseStamped        subscribed, every robot of the scenario
-``formation/goal``         std_msgs/String (JSON)           subscribed (:mod:`formation_msgs_py.goal`)
+``formation/goal``         std_msgs/String (JSON)           subscribed (:mod:`formation_msgs_py.goal`),
+                                                            transient local
+``/formation/estop``       std_msgs/Bool                    subscribed (absolute: one stop for all),
+                                                            transient local
 ``<id>/plan``              nav_msgs/Path                    published per replan (or hold)
 ``formation/status``       std_msgs/String (JSON)           published every tick
                                                             (:mod:`formation_msgs_py.status`)
 ``formation/markers``      visualization_msgs/MarkerArray   published every ``markers_period_s``
+``/diagnostics``           diagnostic_msgs/DiagnosticArray  published every ``diagnostics_period_s``
 =========================  ===============================  ===========================================
 
 Threads: pose and goal callbacks (a single-threaded executor) only store data under a short lock
@@ -26,6 +30,19 @@ run on a worker thread at ``replan_rate_hz``, so a 20-80 ms solve (or one cut at
 limit) never delays a callback. Decisions (waiting, holding for stale robots, goal reached) are made
 by the pure :class:`formation_planner.ros.supervisor.Supervisor`; its docstring explains how ``t0`` is
 chosen (the newest pose stamp) and how latency is absorbed by the drivers.
+
+E-stop: ``/formation/estop`` true puts the planner in ``estopped``: it holds every robot where it is and
+replans nothing until a false (the drivers and motors nodes stop on their own, the planner only keeps
+its plans from driving them on afterwards).
+
+Stopping (SIGINT, SIGTERM): the node first sends every robot a stop plan (one pose at its measured
+position, already due: each driver commands zero at its next control tick), then stops its worker;
+nothing is published after the stop plan.
+
+Restarting: the last accepted goal is kept in ``goal_state_file`` (rewritten every
+``goal_state_period_s`` while it is in force); a planner started with ``restore_goal`` (the default)
+resumes it when it was in force at most ``restore_goal_max_age_s`` ago (``goal.source`` is then
+``state file`` in the status; a goal not restored is reported in ``last_rejection``).
 
 Entry point: :func:`main`.
 """
@@ -41,12 +58,14 @@ import traceback
 from collections import deque
 from typing import Any
 
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from formation_msgs_py import names
 from formation_msgs_py.convert import (
     ConversionError,
+    diagnostics_to_msg,
     markers_to_msg,
     plan_to_paths,
     pose_from_msg,
@@ -59,6 +78,7 @@ from formation_msgs_py.runtime import declare_settings
 
 from ..planner import Planner, make_planner
 from ..scenario import Scenario, load_scenario
+from .goal_state import GoalStateError, goal_state_path, load_goal_state, save_goal_state
 from .settings import PlannerNodeSettings, resolve_config_path
 from .supervisor import Action, PoseSample, Supervisor, Tick
 
@@ -96,9 +116,10 @@ class PlannerNode(Node):
         super().__init__(
             names.PLANNER_NODE, namespace=namespace, parameter_overrides=parameter_overrides, **kwargs
         )
+        from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PoseStamped
         from nav_msgs.msg import Path
-        from std_msgs.msg import String
+        from std_msgs.msg import Bool, String
         from visualization_msgs.msg import MarkerArray
 
         self.settings: PlannerNodeSettings = declare_settings(self, PlannerNodeSettings, "formation_planner")
@@ -111,6 +132,8 @@ class PlannerNode(Node):
         self.supervisor = Supervisor(scen, s, self.planner.kind.value, self.planner.dt, horizon)
         self._lock = threading.Lock()
         self._stop = threading.Event()
+        self._pub_lock = threading.Lock()  # plans are published under it; nothing after the stop plan
+        self._closing = False
         # (t0 s, t0 ns) of the latest exactly stamped plans, newest last: a fallback is cut from one
         self._grids: deque[tuple[float, int]] = deque(maxlen=32)
         self._plan_pubs = {
@@ -137,7 +160,18 @@ class PlannerNode(Node):
             self._on_goal,
             profile(names.subscription_qos(names.GOAL_QOS)),
         )
+        self.create_subscription(
+            Bool, names.ESTOP_TOPIC, self._on_estop, profile(names.subscription_qos(names.ESTOP_QOS))
+        )
+        self._diag_pub = self.create_publisher(
+            DiagnosticArray, names.DIAGNOSTICS_TOPIC, profile(names.DIAGNOSTICS_QOS)
+        )
+        self.create_timer(s.diagnostics_period_s, self._publish_diagnostics)
         self._last_markers = -1e18
+        self._uncontrolled: tuple[str, ...] = ()
+        self._state_path = goal_state_path(s.goal_state_file)
+        self._last_saved = -1e18
+        self._restore()
         self._worker = threading.Thread(target=self._run, name="formation_planner_replan", daemon=True)
         self._worker.start()
         goals = (
@@ -166,6 +200,15 @@ class PlannerNode(Node):
         sample = PoseSample(x, y, th, stamp, now, ns) if ns > 0 else PoseSample(x, y, th, now, now)
         with self._lock:
             self.supervisor.on_pose(robot_id, sample)
+
+    def _on_estop(self, msg: Any) -> None:
+        engaged = bool(msg.data)
+        with self._lock:
+            changed = self.supervisor.on_estop(engaged, self.now_s())
+        if changed and engaged:
+            self.get_logger().warning("e-stop engaged: every robot holds in place until a release")
+        elif changed:
+            self.get_logger().info("e-stop released: replanning from the measured poses")
 
     def _on_goal(self, msg: Any) -> None:
         now = self.now_s()
@@ -208,14 +251,18 @@ class PlannerNode(Node):
                 self.planner.reset()
             result = self.planner.plan(tick.t0, tick.poses)
             exact = tick.t0_ns if result.plan.t0 == tick.t0 else None
-            self._publish_plan(result.plan, exact)
+            if not self._publish_plan(result.plan, exact):
+                return
             with self._lock:
-                self.supervisor.on_plan_result(result, tick)
+                self.supervisor.on_plan_result(result, tick, self.now_s())
         elif tick.action is Action.HOLD:
             assert tick.hold is not None
-            self._publish_plan(tick.hold)
+            if not self._publish_plan(tick.hold):
+                return
             with self._lock:
-                self.supervisor.on_hold_published(tick)
+                self.supervisor.on_hold_published(tick, self.now_s())
+        self._note_uncontrolled(tick)
+        self._save_goal(force=tick.goal_update is not None)
         now = self.now_s()
         self._publish_status(now)
         if now - self._last_markers >= self.settings.markers_period_s:
@@ -224,11 +271,20 @@ class PlannerNode(Node):
                 specs = self.supervisor.markers()
             self._markers_pub.publish(markers_to_msg(specs, int(now * 1e9)))
 
-    def _publish_plan(self, plan: Any, t0_ns: int | None = None) -> None:
+    def _publish_plan(self, plan: Any, t0_ns: int | None = None, last: bool = False) -> bool:
         """Publish one Path per robot; ``t0_ns`` is the exact first stamp (the pose stamp a new plan was
         made from). Without it a plan on the grid of a recent exactly stamped one (a fallback: that plan
         trimmed, perhaps after holds in between) is stamped from that grid, so its pose stamps equal
-        the ones already sent."""
+        the ones already sent. Returns False (nothing published) once the stop plan is out; ``last``
+        publishes the stop plan itself."""
+        with self._pub_lock:
+            if self._closing:
+                return False
+            self._closing = last
+            self._publish_paths(plan, t0_ns)
+            return True
+
+    def _publish_paths(self, plan: Any, t0_ns: int | None) -> None:
         if t0_ns is None:
             on_grid = (t0_ns_on_grid(plan.t0, plan.dt, *anchor) for anchor in reversed(self._grids))
             t0_ns = next((ns for ns in on_grid if ns is not None), None)
@@ -242,10 +298,73 @@ class PlannerNode(Node):
             text = self.supervisor.status(now).to_json()
         self._status_pub.publish(string_msg(text))
 
+    def _publish_diagnostics(self) -> None:
+        now = self.now_s()
+        with self._lock:
+            report = self.supervisor.diagnostics(self.get_fully_qualified_name(), now)
+        self._diag_pub.publish(diagnostics_to_msg([report], int(now * 1e9)))
+
+    def _note_uncontrolled(self, tick: Tick) -> None:
+        ids = tuple(sorted(tick.uncontrolled))
+        if ids == self._uncontrolled:
+            return
+        new = [i for i in ids if i not in self._uncontrolled]
+        if new:
+            v = ", ".join(
+                f"{i} at ({tick.uncontrolled[i][0]:.2f}, {tick.uncontrolled[i][1]:.2f}) m/s" for i in new
+            )
+            self.get_logger().warning(f"not following its plan: {v}")
+        back = [i for i in self._uncontrolled if i not in ids]
+        if back:
+            self.get_logger().info(f"following its plan again: {back}")
+        self._uncontrolled = ids
+
+    # -- the goal across restarts -----------------------------------------------------------------------
+
+    def _restore(self) -> None:
+        path = self._state_path
+        if path is None or not self.settings.restore_goal:
+            return
+        try:
+            saved = load_goal_state(path)
+        except GoalStateError as ex:
+            self.get_logger().warning(f"not restoring a goal: {ex}")
+            return
+        if saved is None:
+            return
+        with self._lock:
+            ok, why = self.supervisor.restore_goal(saved, time.time(), self.now_s(), str(path))
+        (self.get_logger().info if ok else self.get_logger().warning)(why)
+
+    def _save_goal(self, force: bool) -> None:
+        path = self._state_path
+        if path is None or (
+            not force and time.monotonic() - self._last_saved < self.settings.goal_state_period_s
+        ):
+            return
+        with self._lock:
+            saved = self.supervisor.saved_goal(time.time())
+        if saved is None:
+            return
+        self._last_saved = time.monotonic()
+        try:
+            save_goal_state(path, saved)
+        except OSError as ex:
+            self.get_logger().warning(f"cannot keep the goal in {path}: {ex}", throttle_duration_sec=60.0)
+
     # -- shutdown -------------------------------------------------------------------------------------
 
     def on_shutdown(self) -> None:
+        """Send every robot the stop plan (first), then stop the replan worker."""
         self._stop.set()
+        with self._lock:
+            plan = self.supervisor.stop_plan(self.now_s())
+        if plan is not None and self._publish_plan(plan, last=True):
+            for pub in self._plan_pubs.values():
+                pub.wait_for_all_acked(Duration(seconds=0.5))
+            self.get_logger().info("stopping: stop plans sent, every driver commands zero")
+        with self._pub_lock:
+            self._closing = True
         if self._worker.is_alive():
             self._worker.join(timeout=5.0)
 

@@ -10,7 +10,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from jetbot_driver.motor_settings import CMD_TIMEOUT_META, MotorsNodeSettings
+
 from ..exceptions import ScenarioError
+from .tracking import UncontrolledSettings
 
 #: The repository root (for config paths given relative to it, e.g. ``config/scenarios/seed_4.yaml``).
 REPO_ROOT = Path(__file__).resolve().parents[3]
@@ -63,6 +66,24 @@ class PlannerNodeSettings:
         MILP ``safety_margin`` override, m (negative: the scenario's).
     time_limit_s : float
         MILP ``time_limit`` override per replan, s (zero or negative: the scenario's).
+    goal_state_file : str
+        Where the last accepted goal is kept, so that a restarted planner resumes it: ``auto``
+        (``$XDG_STATE_HOME/formation-stack/planner_goal_domain<ROS_DOMAIN_ID>.json``, by default under
+        ``~/.local/state``), a path, or empty (not kept).
+    restore_goal : bool
+        On start, resume the goal of ``goal_state_file`` (the status says ``goal.source: state file``).
+    restore_goal_max_age_s : float
+        Resume it only if the planner that kept it had it in force at most this long ago (it rewrites the
+        file every ``goal_state_period_s`` while a goal is in force), s: a restart resumes, a new session
+        the next day does not.
+    goal_state_period_s : float
+        Period of the rewrites of ``goal_state_file`` while a goal is in force, s.
+    diagnostics_period_s : float
+        Period of the planner's report on ``/diagnostics``, s.
+    fallback_warn_fraction : float
+        The diagnostics warn when more than this fraction of the recent replans fell back.
+    uncontrolled : UncontrolledSettings
+        When a robot counts as not following its plan (:mod:`formation_planner.ros.tracking`).
     """
 
     scenario_file: str = DEFAULT_SCENARIO
@@ -76,6 +97,13 @@ class PlannerNodeSettings:
     use_scenario_goals: bool = False
     safety_margin_m: float = -1.0
     time_limit_s: float = 0.0
+    goal_state_file: str = "auto"
+    restore_goal: bool = True
+    restore_goal_max_age_s: float = field(default=600.0, metadata={"gt": 0.0})
+    goal_state_period_s: float = field(default=5.0, metadata={"gt": 0.0})
+    diagnostics_period_s: float = field(default=1.0, metadata={"gt": 0.0})
+    fallback_warn_fraction: float = field(default=0.25, metadata={"ge": 0.0, "le": 1.0})
+    uncontrolled: UncontrolledSettings = field(default_factory=UncontrolledSettings)
 
 
 @dataclass(frozen=True)
@@ -101,6 +129,11 @@ class SimNodeSettings:
         and ``omega``.
     cmd_latency_s : float
         Time between a ``cmd_vel`` arriving and the wheels following it, s.
+    cmd_timeout_s : float
+        A robot whose last command arrived this long ago stops (and stays stopped until the next
+        command), s: the simulated JetBots behave as real ones running ``jetbot-motors``, whose
+        parameter of the same name and default (0.25 s) this is
+        (:class:`jetbot_driver.motor_settings.MotorsNodeSettings`). ``/formation/estop`` stops them too.
     pose_latency_s : float
         Time between a pose's capture (its stamp) and its publication (a tracker's processing), s.
     seed : int
@@ -121,6 +154,7 @@ class SimNodeSettings:
     process_noise: float = field(default=0.0, metadata={"ge": 0.0})
     slip: float = field(default=0.0, metadata={"ge": 0.0, "lt": 1.0})
     cmd_latency_s: float = field(default=0.0, metadata={"ge": 0.0, "le": 5.0})
+    cmd_timeout_s: float = field(default=MotorsNodeSettings.cmd_timeout_s, metadata=CMD_TIMEOUT_META)
     pose_latency_s: float = field(default=0.0, metadata={"ge": 0.0, "le": 5.0})
     seed: int = 0
     publish_pose: bool = True

@@ -8,7 +8,10 @@ Usage::
 
 Every robot of the scenario starts at its start pose and integrates the ``/<id>/cmd_vel`` it receives
 (:class:`formation_planner.ros.simlab.SimLab`: exact unicycle arcs, optional slip, command latency and
-process noise). Every ``1 / rate_hz`` s the node publishes, per robot:
+process noise). Each simulated robot behaves like a JetBot running ``jetbot-motors``: it stops when its
+last command is ``cmd_timeout_s`` old (0.25 s, the motors node's parameter and default) and while
+``/formation/estop`` is true (commands are ignored until a false). Every ``1 / rate_hz`` s the node
+publishes, per robot:
 
 * ``/<id>/ground_truth`` (``PoseStamped``, best effort): the true pose, stamped now;
 * ``/<id>/pose`` (``PoseStamped``, best effort), exactly as the tracker would: stamped at capture time,
@@ -85,11 +88,17 @@ class SimNode(Node):
                 functools.partial(self._on_cmd, rid),
                 cmd_qos,
             )
+        from std_msgs.msg import Bool
+
+        self.create_subscription(
+            Bool, names.ESTOP_TOPIC, self._on_estop, profile(names.subscription_qos(names.ESTOP_QOS))
+        )
         self._pending: deque[tuple[float, int, Any]] = deque()  # (publish at, stamp ns, poses)
         self._timer = self.create_timer(1.0 / s.rate_hz, self._on_timer)
         self.get_logger().info(
             f"simulating {ids} of {scen.name} at {s.rate_hz:g} Hz (pose noise {s.pose_noise_m:g} m, "
-            f"slip {s.slip:g}, cmd latency {s.cmd_latency_s:g} s, pose latency {s.pose_latency_s:g} s, "
+            f"slip {s.slip:g}, cmd latency {s.cmd_latency_s:g} s, cmd timeout {s.cmd_timeout_s:g} s, "
+            f"pose latency {s.pose_latency_s:g} s, "
             f"poses {'published' if s.publish_pose else 'off (from a tracker)'})"
         )
 
@@ -105,6 +114,18 @@ class SimNode(Node):
         now = self.now_s()
         self.lab.advance(now)
         self.lab.command(robot_id, v, w, now)
+
+    def _on_estop(self, msg: Any) -> None:
+        engaged = bool(msg.data)
+        if engaged == self.lab.estopped:
+            return
+        now = self.now_s()
+        self.lab.advance(now)
+        self.lab.estop(engaged, now)
+        if engaged:
+            self.get_logger().warning("e-stop engaged: every robot stopped until a release")
+        else:
+            self.get_logger().info("e-stop released: the robots follow their next commands")
 
     def _on_timer(self) -> None:
         now_ns = int(self.get_clock().now().nanoseconds)

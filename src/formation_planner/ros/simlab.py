@@ -32,21 +32,39 @@ class SimLab:
         self.state = np.array(starts, dtype=float).reshape(len(self.ids), 3)
         self.t = float(t0)
         self._cmd = np.zeros((len(self.ids), 2))  # in force now
+        self._expires = np.full(len(self.ids), math.inf)  # when the command in force times out
+        # (takes effect at, v, omega) per robot, in time order
         self._queue: list[deque[tuple[float, float, float]]] = [deque() for _ in self.ids]
+        self.estopped = False
+        self.timeouts = 0  # commands that timed out (a robot stopped because its commands stopped)
         self.rng = np.random.default_rng(settings.seed)
 
     def index(self, robot_id: str) -> int:
         return self.ids.index(robot_id)
 
     def command(self, robot_id: str, v: float, omega: float, t_received: float) -> None:
-        """A ``cmd_vel`` for ``robot_id`` received at ``t_received`` (s); non-finite values are ignored."""
-        if not (math.isfinite(v) and math.isfinite(omega)):
+        """A ``cmd_vel`` for ``robot_id`` received at ``t_received`` (s); non-finite values are ignored,
+        and so is every command while the e-stop stands."""
+        if not (math.isfinite(v) and math.isfinite(omega)) or self.estopped:
             return
         q = self._queue[self.index(robot_id)]
         t_eff = max(t_received + self.settings.cmd_latency_s, self.t)
         if q and t_eff < q[-1][0]:
             t_eff = q[-1][0]
         q.append((t_eff, float(v), float(omega)))
+
+    def estop(self, engaged: bool, t: float) -> None:
+        """The e-stop at time ``t`` (s): engaged, every robot stops ``cmd_latency_s`` later and commands
+        are ignored until a release; after the release a robot waits for its next command."""
+        if engaged == self.estopped:
+            return
+        self.advance(t)  # what was commanded before the stop happens
+        self.estopped = engaged
+        if engaged:
+            t_eff = max(t + self.settings.cmd_latency_s, self.t)
+            for q in self._queue:
+                q.clear()
+                q.append((t_eff, 0.0, 0.0))
 
     def current_command(self, robot_id: str) -> tuple[float, float]:
         c = self._cmd[self.index(robot_id)]
@@ -66,13 +84,27 @@ class SimLab:
         """Integrate every robot up to time ``t`` (s); a ``t`` in the past does nothing."""
         if t <= self.t:
             return
+        timeout = self.settings.cmd_timeout_s
         for r, q in enumerate(self._queue):
             tr = self.t
-            while q and q[0][0] <= t:
+            while True:
+                t_next = q[0][0] if q and q[0][0] <= t else math.inf
+                if self._expires[r] <= min(t_next, t):  # the command in force times out first
+                    te = max(float(self._expires[r]), tr)
+                    self._integrate(r, te - tr)
+                    tr = te
+                    if np.any(self._cmd[r] != 0.0):
+                        self.timeouts += 1
+                    self._cmd[r] = (0.0, 0.0)
+                    self._expires[r] = math.inf
+                    continue
+                if t_next > t:
+                    break
                 tc, v, w = q.popleft()
                 self._integrate(r, tc - tr)
                 tr = max(tr, tc)
                 self._cmd[r] = (v, w)
+                self._expires[r] = tc + timeout
             self._integrate(r, t - tr)
         self.t = float(t)
 

@@ -7,6 +7,11 @@ wait for a solve.
 
 States (:class:`formation_msgs_py.status.PlannerState`), in the order they are checked:
 
+``estopped``
+    ``/formation/estop`` is true (:meth:`Supervisor.on_estop`): every robot is sent a plan at rest where
+    it is measured now (re-made every tick: the robots stop where the e-stop caught them), nothing is
+    replanned; a goal sent meanwhile is taken in. On the release planning restarts from the measured
+    poses (planner reset).
 ``waiting_for_poses``
     Some robot has never sent a pose: nothing is planned; the reason lists the robots.
 ``waiting_for_goal``
@@ -28,29 +33,46 @@ now), so the plan's first state is the measured state at its own time; the laten
 plan reaching a driver (tracker processing, solve, transport: typically 50-150 ms) is absorbed by the
 drivers, which sample the plan at their current time and so track where the robot should be now. A
 tick with no pose newer than the last replan's does not replan (the last plan still holds).
+
+Robots that do not follow their plans: every tick, :class:`formation_planner.ros.tracking.TrackingMonitor`
+compares the measured poses with the plans published (not while the e-stop stands, nor for stale
+robots); a robot that has left its plan is listed in the status (``uncontrolled``) and in
+:attr:`Tick.uncontrolled` with its estimated velocity, for the planners to keep clear of it.
+
+Hand-over: :meth:`Supervisor.stop_plan` is the plan a stopping planner sends last (every robot at its
+measured pose, already over, so every driver stops at once); :meth:`Supervisor.saved_goal` and
+:meth:`Supervisor.restore_goal` keep the goal in force across a restart
+(:mod:`formation_planner.ros.goal_state`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from collections import deque
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import Enum
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from formation_msgs_py import names
+from formation_msgs_py.diagnostics import DiagnosticReport
 from formation_msgs_py.goal import GoalError
 from formation_msgs_py.markers import MarkerSpec, formation_markers
 from formation_msgs_py.status import PlannerState, PlannerStatus, rolling_figures
 
-from ..plan import Plan, PlanResult
+from ..plan import Plan, PlanResult, PlanStatus
 from ..scenario import Scenario
+from .goal_state import SavedGoal
 from .goals import ResolvedGoal, goal_from_text, resolve_goal, scenario_goal
+from .health import planner_report
 from .settings import PlannerNodeSettings
+from .tracking import RobotTracking, TrackingMonitor
 
 FloatArray = NDArray[np.float64]
 
@@ -94,6 +116,10 @@ class Tick:
     hold: Plan | None = None
     goal_update: ResolvedGoal | None = None  # apply to the planner (set_goals) before anything else
     reset: bool = False  # reset the planner before this replan (after a hold)
+    #: Robots not following their plans, with their estimated velocity ``(vx, vy)``, m/s: moving
+    #: obstacles for the planners to keep clear of (the planners' safety layer takes them; the node
+    #: does not pass them on yet).
+    uncontrolled: Mapping[str, tuple[float, float]] = field(default_factory=lambda: MappingProxyType({}))
 
 
 def _goal_id_of(text: str) -> str | None:
@@ -147,6 +173,11 @@ class Supervisor:
         self.replans = 0
         self.replan_info: dict[str, Any] | None = None
         self.solve_ms: deque[float] = deque(maxlen=SOLVE_WINDOW)
+        self.replan_statuses: deque[PlanStatus] = deque(maxlen=SOLVE_WINDOW)
+        self.estop = False
+        self.estop_since: float | None = None
+        self.monitor = TrackingMonitor(self.ids, settings.uncontrolled)
+        self.tracking: dict[str, RobotTracking] = {}
         self.state = PlannerState.WAITING_FOR_POSES
         self.reason = "starting"
         self.stale: tuple[str, ...] = ()
@@ -167,6 +198,19 @@ class Supervisor:
         if old is not None and sample.stamp < old.stamp:
             return False
         self.poses[robot_id] = sample
+        self.monitor.on_pose(robot_id, sample.stamp, sample.x, sample.y)
+        return True
+
+    def on_estop(self, engaged: bool, now: float) -> bool:
+        """A ``/formation/estop`` message at ``now``; True when it changes the state."""
+        if engaged == self.estop:
+            return False
+        self.estop = engaged
+        self.estop_since = now if engaged else None
+        self._need_reset = True
+        self._hold_state = None
+        self._hold_points = None
+        self.monitor.reset(now)  # nothing is judged against the plans from before the stop
         return True
 
     def positions(self) -> dict[str, tuple[float, float]]:
@@ -251,13 +295,37 @@ class Supervisor:
         }
 
     def tick(self, now: float) -> Tick:
-        """The decision for the replan tick at ``now`` (ROS time, s)."""
+        """The decision for the replan tick at ``now`` (ROS time, s), with the robots found not to follow
+        their plans (:attr:`Tick.uncontrolled`)."""
+        t = self._tick(now)
+        self.tracking = {} if self.estop else self.monitor.evaluate(now, skip=self.stale)
+        unc = {rid: tr.velocity for rid, tr in self.tracking.items() if tr.uncontrolled}
+        return dataclasses.replace(t, uncontrolled=MappingProxyType(unc))
+
+    def _estop_tick(self, now: float, update: ResolvedGoal | None, missing: tuple[str, ...]) -> Tick:
+        since = self.estop_since if self.estop_since is not None else now
+        reason = (
+            f"emergency stop on {names.ESTOP_TOPIC} for {now - since:.1f} s: every robot holds in place "
+            "until a release (formation-estop --release)"
+        )
+        if missing or self.goal is None:
+            extra = f"; no pose yet from {list(missing)}" if missing else "; no goal in force"
+            return self._set(Tick(PlannerState.ESTOPPED, reason + extra, Action.NONE, goal_update=update))
+        self._need_reset = True
+        hold = Plan.at_rest(self.ids, now, self.dt, self.horizon, self._measured())
+        return self._set(
+            Tick(PlannerState.ESTOPPED, reason, Action.HOLD, t0=now, hold=hold, goal_update=update)
+        )
+
+    def _tick(self, now: float) -> Tick:
         s = self.settings
         update, self._pending = self._pending, None
         missing = tuple(i for i in self.ids if i not in self.poses)
         self.waiting_for = missing
         ages = self._ages(now)
         self.stale = tuple(i for i in self.ids if i in ages and ages[i] > s.pose_timeout_s)
+        if self.estop:
+            return self._estop_tick(now, update, missing)
         if missing:
             topics = ", ".join(f"/{i}/pose" for i in missing)
             return self._set(
@@ -334,14 +402,21 @@ class Supervisor:
 
     # -- results --------------------------------------------------------------------------------------
 
-    def on_plan_result(self, result: PlanResult, tick: Tick) -> None:
-        """Record a replan's result (the node publishes ``result.plan``)."""
+    def _plan_sent(self, plan: Plan, published: float) -> None:
+        for r, rid in enumerate(plan.ids):
+            self.monitor.on_plan(rid, plan.times, plan.states[r, :, :2], published)
+
+    def on_plan_result(self, result: PlanResult, tick: Tick, published: float | None = None) -> None:
+        """Record a replan's result (the node publishes ``result.plan`` at ``published``, s; default:
+        the plan's ``t0``)."""
         self.replans += 1
         self.last_plan = result.plan
         self._last_replan_plan = result.plan
         self._last_planned_stamp = tick.newest_stamp
+        self._plan_sent(result.plan, result.plan.t0 if published is None else published)
         ms = 1e3 * result.solve_time_s
         self.solve_ms.append(ms)
+        self.replan_statuses.append(result.status)
         self.replan_info = {
             "seq": self.replans,
             "t0": result.plan.t0,
@@ -350,9 +425,10 @@ class Supervisor:
             "message": result.message[:300],
         }
 
-    def on_hold_published(self, tick: Tick) -> None:
+    def on_hold_published(self, tick: Tick, published: float | None = None) -> None:
         if tick.hold is not None:
             self.last_plan = tick.hold
+            self._plan_sent(tick.hold, tick.hold.t0 if published is None else published)
 
     def on_plan_error(self, message: str) -> None:
         """The planner raised: no plan is published (drivers stop on their plan timeout)."""
@@ -377,7 +453,79 @@ class Supervisor:
             replan=self.replan_info,
             solve_ms=rolling_figures(list(self.solve_ms)),
             goal_errors_m=self.goal_errors(),
+            estop=self.estop,
+            uncontrolled={rid: t.to_dict() for rid, t in self.tracking.items() if t.uncontrolled},
         )
+
+    def diagnostics(self, name: str, now: float) -> DiagnosticReport:
+        """The planner's ``/diagnostics`` report (:func:`formation_planner.ros.health.planner_report`)."""
+        fallbacks = sum(
+            1 for st in self.replan_statuses if st in (PlanStatus.FALLBACK, PlanStatus.INFEASIBLE)
+        )
+        return planner_report(
+            name,
+            self.status(now),
+            list(self.solve_ms),
+            fallbacks,
+            len(self.replan_statuses),
+            1.0 / self.settings.replan_rate_hz,
+            self.settings.fallback_warn_fraction,
+        )
+
+    # -- hand-over ------------------------------------------------------------------------------------
+
+    def stop_plan(self, now: float) -> Plan | None:
+        """The last plan of a stopping planner: one sample per robot at its measured pose, due ``now``.
+
+        A driver that receives it is past its end at once (``plan_finished``) and commands zero at its
+        next control tick, instead of following the last plan until its plan timeout. None when some
+        robot has no pose yet (then nothing was ever planned).
+        """
+        if any(i not in self.poses for i in self.ids):
+            return None
+        pts = self._measured()[:, None, :]
+        return Plan(self.ids, now, self.dt, pts, np.zeros((len(self.ids), 0, 2)))
+
+    def saved_goal(self, wall_now: float) -> SavedGoal | None:
+        """The goal in force as a :class:`SavedGoal` (explicit slots for every robot), or None."""
+        if self.goal is None:
+            return None
+        gid = self.goal_info.get("id") if self.goal_info else None
+        req = scenario_goal(self.scenario, None if gid is None else str(gid))
+        return SavedGoal(self.scenario.name, self.ids, req.to_json(), wall_now)
+
+    def restore_goal(self, saved: SavedGoal, wall_now: float, now: float, where: str) -> tuple[bool, str]:
+        """Resume the goal a previous planner kept (``where``: the file, for messages). Returns
+        ``(restored, why)``; a goal that is too old, for another scenario or invalid is not restored,
+        and the status says why (``last_rejection``)."""
+        age = wall_now - saved.saved_at
+        why: str | None = None
+        if age > self.settings.restore_goal_max_age_s:
+            why = (
+                f"kept {age:.0f} s ago, more than restore_goal_max_age_s "
+                f"{self.settings.restore_goal_max_age_s:g} s"
+            )
+        elif saved.scenario != self.scenario.name or tuple(saved.robots) != self.ids:
+            why = (
+                f"kept for scenario {saved.scenario!r} with robots {list(saved.robots)}, this planner runs "
+                f"{self.scenario.name!r} with {list(self.ids)}"
+            )
+        resolved = None
+        if why is None:
+            try:
+                resolved = goal_from_text(
+                    self.scenario, saved.goal_text, self.positions(), goal_in_force=False
+                )
+            except GoalError as ex:
+                why = str(ex)
+        if resolved is None:
+            msg = f"goal in {where} not restored: {why}"
+            self.last_rejection = {"seq": 0, "id": _goal_id_of(saved.goal_text), "reason": msg, "at": now}
+            return False, msg
+        self._accept(resolved, "state file", now)
+        assert self.goal_info is not None
+        self.goal_info["restored_age_s"] = round(age, 3)
+        return True, f"goal restored from {where} (kept {age:.1f} s ago): {self.goal_info}"
 
     def markers(self) -> list[MarkerSpec]:
         scen = self.scenario
