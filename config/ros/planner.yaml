@@ -22,10 +22,10 @@
     fallback_warn_fraction: 0.25   # diagnostics WARN when more of the recent replans fell back
     uncontrolled:                  # a robot whose measured motion leaves its plan (formation_planner.ros.tracking)
       enabled: true
-      position_error_p99_m: 0.03   # m: p99 of the position error of robots following their plans (measured)
-      velocity_error_p99_mps: 0.05 # m/s: p99 of the velocity error (measured)
+      position_error_p99_m: 0.06   # m: p99 of the position error of robots following their plans (measured)
+      velocity_error_p99_mps: 0.08 # m/s: p99 of the velocity error (measured)
       threshold_multiple: 3.0      # beyond this multiple of either p99 -> leaving its plan
-      lookback_s: 0.5              # s: position error against the plan in force this long before the pose
+      lookback_s: 0.0              # s: position error against the plan in force this long before the pose
       window_s: 0.4                # s: least-squares velocity over this window of poses
       persist_s: 0.2               # s: beyond a threshold this long -> uncontrolled
       clear_s: 1.0                 # s: within both thresholds this long -> controlled again

@@ -83,7 +83,8 @@ def test_the_motor_gate_backends_and_motors_off_need_neither_numpy_nor_ros():
         "import sys\n"
         "for m in ('numpy', 'rclpy', 'scipy', 'yaml'):\n"
         "    sys.modules[m] = None\n"
-        "import jetbot_driver.motors, jetbot_driver.backends, jetbot_driver.health, jetbot_driver.motors_cli\n"
+        "import jetbot_driver.motors, jetbot_driver.backends, jetbot_driver.health\n"
+        "import jetbot_driver.motors_cli\n"
         "from jetbot_driver.motors import MotorGate\n"
         "assert MotorGate(0.25).on_command(0.1, 0.0, 1.0) is not None\n"
     )

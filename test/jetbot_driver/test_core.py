@@ -94,3 +94,26 @@ def test_latency_compensation_removes_the_offset_of_old_poses():
     # its plan (the along-track gain cancels the apparent lag); with compensation it is on the plan
     assert final_x(False, 0.15) - on_time == pytest.approx(0.25 * 0.15, abs=0.005)
     assert abs(final_x(True, 0.15) - on_time) < 0.002
+
+
+def test_the_estop_stops_while_poses_and_plans_keep_coming_and_the_release_resumes():
+    core = DriverCore(DriverSettings())
+    cmds, x = run(core, 0.0, 1.0, np.zeros((1, 3)), plan=line_plan(0.0))
+    assert cmds[-1][1].v > 0.1
+    core.estop = True
+    stopped, x = run(core, 1.0, 2.0, x, plan=line_plan(0.0))
+    assert all((c.v, c.omega, c.reason) == (0.0, 0.0, StopReason.ESTOP) for _, c in stopped)
+    assert core.status(2.0)["estop"] is True and core.status(2.0)["reason"] == "estop"
+    core.estop = False
+    resumed, _ = run(core, 2.0, 2.5, x, plan=line_plan(0.0))  # the same plan: it is ahead now
+    assert resumed[0][1].reason is None and resumed[-1][1].v > 0.1
+
+
+def test_a_one_pose_plan_that_is_already_due_stops_at_once():
+    """The stop plan of a stopping planner: one pose at the robot, due now."""
+    core = DriverCore(DriverSettings())
+    run(core, 0.0, 1.0, np.zeros((1, 3)), plan=line_plan(0.0))
+    core.on_pose(0.2, 0.0, 0.0, stamp=1.0, received=1.0)
+    core.on_plan(np.array([1.0]), np.array([[0.2, 0.0, 0.0]]), np.zeros((0, 2)), stamp=1.0, received=1.01)
+    c = core.step(1.01)
+    assert (c.v, c.omega, c.reason) == (0.0, 0.0, StopReason.PLAN_FINISHED)

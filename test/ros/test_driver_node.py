@@ -12,7 +12,6 @@ import pytest
 
 from formation_msgs_py import names
 from formation_msgs_py.convert import path_from_arrays, plan_times_ns, pose_to_msg
-from jetbot_driver.backends import NullBackend
 
 from .conftest import Probe, Procs, script, wait_until
 
@@ -94,18 +93,6 @@ class FakeRobot:
         )
 
 
-class RecordingBackend(NullBackend):
-    """A motor backend that keeps every throttle pair it was given."""
-
-    def __init__(self) -> None:
-        super().__init__()
-        self.history: list[tuple[float, float]] = []
-
-    def drive(self, v: float, omega: float) -> None:
-        super().drive(v, omega)
-        self.history.append(self.throttles)
-
-
 def test_driver_script_with_defaults_follows_stops_on_pose_loss_and_on_sigterm(procs: Procs, probe: Probe):
     procs.start("driver", [script("jetbot-driver"), "--ros-args", "-r", "__ns:=/tbot"])
     robot = FakeRobot(probe, "tbot")
@@ -136,8 +123,8 @@ def test_driver_script_with_defaults_follows_stops_on_pose_loss_and_on_sigterm(p
     assert "zero velocity commanded" in procs.log("driver")
 
 
-def test_driver_node_in_process_drives_its_backend_and_stops_it_on_shutdown(probe: Probe):
-    """The node object itself: TwistStamped commands, the motor backend driven, stopped on shutdown.
+def test_driver_node_in_process_publishes_stamped_commands_and_zero_on_shutdown(probe: Probe):
+    """The node object itself: TwistStamped commands, zero after shutdown (the motors are jetbot-motors').
 
     (Timing is judged with the driver in its own process below: here it shares the test's executor
     threads and interpreter with the probe, which says nothing about the driver's latency.)
@@ -146,11 +133,9 @@ def test_driver_node_in_process_drives_its_backend_and_stops_it_on_shutdown(prob
 
     from jetbot_driver.node import DriverNode
 
-    backend = RecordingBackend()
     node = DriverNode(
         namespace="sbot",
         context=probe.ctx,
-        backend=backend,
         parameter_overrides=[
             Parameter("cmd_vel_stamped", value=True),
             Parameter("timeouts.plan_timeout_s", value=1.0),
@@ -164,12 +149,10 @@ def test_driver_node_in_process_drives_its_backend_and_stops_it_on_shutdown(prob
     t = time.monotonic()
     robot.run(1.5)
     assert robot.moved_since(t)
-    assert any(left > 0 and right > 0 for left, right in backend.history)  # the motors were driven
     with probe.lock:
         m = robot.cmds[-1][1]
     assert m.header.frame_id == "base_link" and m.header.stamp.sec > 0
     node.on_shutdown()
-    assert backend.stopped
     with probe.lock:
         n = len(robot.cmds)
     robot.run(0.3)

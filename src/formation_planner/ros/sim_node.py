@@ -94,6 +94,7 @@ class SimNode(Node):
             Bool, names.ESTOP_TOPIC, self._on_estop, profile(names.subscription_qos(names.ESTOP_QOS))
         )
         self._pending: deque[tuple[float, int, Any]] = deque()  # (publish at, stamp ns, poses)
+        self._timeouts_seen = [0] * len(ids)
         self._timer = self.create_timer(1.0 / s.rate_hz, self._on_timer)
         self.get_logger().info(
             f"simulating {ids} of {scen.name} at {s.rate_hz:g} Hz (pose noise {s.pose_noise_m:g} m, "
@@ -132,6 +133,13 @@ class SimNode(Node):
         now = now_ns * 1e-9
         self.lab.advance(now)
         s = self.settings
+        for r, n in enumerate(self.lab.timeouts_of):
+            if n != self._timeouts_seen[r]:
+                self._timeouts_seen[r] = n
+                self.get_logger().warning(
+                    f"{self.lab.ids[r]}: no cmd_vel for {s.cmd_timeout_s:g} s: stopped "
+                    "(as jetbot-motors does)"
+                )
         if s.publish_ground_truth:
             truth = self.lab.truth()
             for r, rid in enumerate(self.lab.ids):

@@ -36,7 +36,8 @@ class SimLab:
         # (takes effect at, v, omega) per robot, in time order
         self._queue: list[deque[tuple[float, float, float]]] = [deque() for _ in self.ids]
         self.estopped = False
-        self.timeouts = 0  # commands that timed out (a robot stopped because its commands stopped)
+        #: per robot: commands that timed out (the robot stopped because its commands stopped)
+        self.timeouts_of = [0] * len(self.ids)
         self.rng = np.random.default_rng(settings.seed)
 
     def index(self, robot_id: str) -> int:
@@ -66,6 +67,11 @@ class SimLab:
                 q.clear()
                 q.append((t_eff, 0.0, 0.0))
 
+    @property
+    def timeouts(self) -> int:
+        """Commands of every robot that timed out."""
+        return sum(self.timeouts_of)
+
     def current_command(self, robot_id: str) -> tuple[float, float]:
         c = self._cmd[self.index(robot_id)]
         return float(c[0]), float(c[1])
@@ -94,7 +100,7 @@ class SimLab:
                     self._integrate(r, te - tr)
                     tr = te
                     if np.any(self._cmd[r] != 0.0):
-                        self.timeouts += 1
+                        self.timeouts_of[r] += 1
                     self._cmd[r] = (0.0, 0.0)
                     self._expires[r] = math.inf
                     continue

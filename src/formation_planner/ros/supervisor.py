@@ -298,6 +298,8 @@ class Supervisor:
         """The decision for the replan tick at ``now`` (ROS time, s), with the robots found not to follow
         their plans (:attr:`Tick.uncontrolled`)."""
         t = self._tick(now)
+        if t.goal_update is not None or t.reset:  # robots start from rest: judge them after grace_s
+            self.monitor.reset(now)
         self.tracking = {} if self.estop else self.monitor.evaluate(now, skip=self.stale)
         unc = {rid: tr.velocity for rid, tr in self.tracking.items() if tr.uncontrolled}
         return dataclasses.replace(t, uncontrolled=MappingProxyType(unc))

@@ -10,13 +10,16 @@ planners can treat it as a moving obstacle.
 Errors, for the newest pose of a robot (stamp ``t``):
 
 position error
-    Distance from where the plan that was in force ``lookback_s`` before ``t`` puts the robot at
-    ``t``. (The plan in force at ``t`` itself starts from a pose at most one replan old, so it hides
-    a slow drift; a plan ``lookback_s`` old does not.)
+    Distance from where the plan that was in force at ``t - lookback_s`` puts the robot at ``t``
+    (default ``lookback_s`` 0: the plan in force at ``t``). A plan is in force from when it was
+    published. Every replan starts from the measured poses, so this error only grows over the time
+    since the last replan; a larger ``lookback_s`` also counts the replans' own changes (a plan
+    0.5 s old differs from the newest by up to 0.13 m in healthy runs of the simulated lab).
 velocity error
     Norm of the difference between the measured velocity (least-squares slope of the positions over
     the last ``window_s``) and the planned velocity averaged over the same poses (each pose against the
-    plan in force when it was taken). A plan is in force from when it was published.
+    plan in force when it was taken). This is the error that sees a robot driving on when its plans
+    say stop, or standing when they say go.
 
 Thresholds: ``threshold_multiple`` times the 99th percentile of each error in healthy runs
 (``position_error_p99_m``, ``velocity_error_p99_mps``; the defaults were measured on the simulated lab,
@@ -56,7 +59,8 @@ class UncontrolledSettings:
     threshold_multiple : float
         A robot beyond this multiple of either p99 is leaving its plan.
     lookback_s : float
-        The position error is taken against the plan in force this long before the pose, s.
+        The position error is taken against the plan in force this long before the pose, s (0: the
+        plan in force at the pose).
     window_s : float
         Poses of this window give the measured velocity (least squares), s.
     persist_s : float
@@ -64,14 +68,16 @@ class UncontrolledSettings:
     clear_s : float
         Within both thresholds for this long: controlled again, s.
     grace_s : float
-        After a reset (the e-stop released, planning restarted) nothing is judged for this long, s.
+        After a reset (a new goal, the e-stop released, planning restarted after a hold) nothing is
+        judged for this long, s: robots starting from rest take about a second to settle on their
+        plans (the first plans ask for full speed at once).
     """
 
     enabled: bool = True
-    position_error_p99_m: float = field(default=0.03, metadata={"gt": 0.0})
-    velocity_error_p99_mps: float = field(default=0.05, metadata={"gt": 0.0})
+    position_error_p99_m: float = field(default=0.06, metadata={"gt": 0.0})
+    velocity_error_p99_mps: float = field(default=0.08, metadata={"gt": 0.0})
     threshold_multiple: float = field(default=3.0, metadata={"ge": 1.0})
-    lookback_s: float = field(default=0.5, metadata={"gt": 0.0, "le": 5.0})
+    lookback_s: float = field(default=0.0, metadata={"ge": 0.0, "le": 5.0})
     window_s: float = field(default=0.4, metadata={"gt": 0.0, "le": 5.0})
     persist_s: float = field(default=0.2, metadata={"ge": 0.0, "le": 5.0})
     clear_s: float = field(default=1.0, metadata={"ge": 0.0, "le": 30.0})
