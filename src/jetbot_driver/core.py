@@ -80,6 +80,7 @@ class DriverCore:
         self.plan_received: float | None = None
         self.shutting_down = False
         self.estop = False  # /formation/estop engaged: zero until released
+        self.starting = False  # not known yet whether an e-stop stands
         self.last: DriverCommand = DriverCommand(0.0, 0.0, StopReason.NO_POSE)
         self._sent: deque[tuple[float, float, float]] = deque(maxlen=_HISTORY)
 
@@ -109,7 +110,7 @@ class DriverCore:
         if self.estop:
             return StopReason.ESTOP
         end = float(self.plan_times[-1]) if self.plan_times is not None else None
-        return safety_gate(
+        reason = safety_gate(
             now,
             self.settings.timeouts,
             self.pose_stamp,
@@ -118,6 +119,9 @@ class DriverCore:
             self.plan_received,
             end,
         )
+        if reason is None and self.starting:
+            return StopReason.STARTING
+        return reason
 
     def estimated_pose(self, now: float) -> FloatArray | None:
         """The newest pose, predicted to ``now`` when latency compensation is on."""

@@ -36,6 +36,7 @@ _DRIVER_LEVELS: dict[str | None, tuple[Level, str]] = {
     StopReason.PLAN_STALE.value: (Level.WARN, "plan too old (planner stopped?): stopped"),
     StopReason.ESTOP.value: (Level.WARN, "e-stop engaged: stopped until released"),
     StopReason.SHUTDOWN.value: (Level.WARN, "shutting down: stopped"),
+    StopReason.STARTING.value: (Level.OK, "starting: stopped until the e-stop's state is known"),
 }
 
 
@@ -102,6 +103,7 @@ def motors_report(
         "timeouts": gate.timeouts,
         "ignored_during_estop": gate.ignored_estop,
         "ignored_stale": gate.ignored_stale,
+        "ignored_starting": gate.ignored_starting,
         "backend": backend,
     }
     return DiagnosticReport(name, robot_id, level, message, values)

@@ -62,6 +62,12 @@ class MotorsNodeSettings:
         No command for this long (by arrival; a stamped command older than this is ignored too): the
         motors are zeroed until the next fresh command, s. ``diff_drive_controller``'s
         ``cmd_vel_timeout``; the default 0.25 s is five periods of the driver's 20 Hz commands.
+    startup_hold_s : float
+        After start, commands are ignored this long unless an e-stop message arrives first, so that a
+        standing e-stop (latched) is known before the wheels turn, s.
+    estop_wait_s : float
+        ...and up to this long after start while an e-stop publisher is known whose latched message has
+        not arrived yet, s.
     watchdog_rate_hz : float
         Rate of the watchdog thread that enforces the timeout (its own thread, not an executor
         callback): the motors are zeroed at most ``1 / watchdog_rate_hz`` after the timeout, Hz.
@@ -75,6 +81,8 @@ class MotorsNodeSettings:
     """
 
     cmd_timeout_s: float = field(default=0.25, metadata=CMD_TIMEOUT_META)
+    startup_hold_s: float = field(default=1.0, metadata={"ge": 0.0, "le": 10.0})
+    estop_wait_s: float = field(default=5.0, metadata={"ge": 0.0, "le": 60.0})
     watchdog_rate_hz: float = field(default=50.0, metadata={"ge": 5.0, "le": 1000.0})
     cmd_vel_stamped: bool = False
     diagnostics_period_s: float = field(default=1.0, metadata={"gt": 0.0})

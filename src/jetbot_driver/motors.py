@@ -10,6 +10,10 @@ write). The wheels are zeroed, and stay zero until the next fresh command, when:
   release the wheels wait for a command that arrives after it;
 * the node is shutting down (``shutdown``).
 
+Right after start the node holds (:meth:`MotorGate.on_command` with ``hold``; the node decides, see
+:func:`estop_hold`): a standing stop is latched (transient local), but DDS may deliver commands
+before the latched stop, and the wheels must not turn before the stop is known.
+
 A stamped command older than ``cmd_timeout_s`` when it arrives (a backlog delivered after a stall) is
 ignored, and so is every command while the e-stop stands. A command with a NaN or infinite value
 zeroes the wheels. Times are the caller's monotonic clock, s.
@@ -64,18 +68,23 @@ class MotorGate:
         self.commands = 0  # commands that drove the wheels
         self.ignored_estop = 0  # commands ignored while the e-stop stood
         self.ignored_stale = 0  # stamped commands already older than the timeout
+        self.ignored_starting = 0  # commands before the start-up hold ended
         self.timeouts = 0  # times the watchdog zeroed the wheels
 
     def on_command(
-        self, v: float, omega: float, received: float, age: float | None = None
+        self, v: float, omega: float, received: float, age: float | None = None, hold: bool = False
     ) -> MotorDecision | None:
         """A velocity command that arrived at ``received``; ``age`` is how old its stamp is (None for a
-        plain ``Twist``). Returns what to write, or None when it is ignored (the wheels stay as they
-        are: zero)."""
+        plain ``Twist``); ``hold``: the node is still waiting to learn whether an e-stop stands
+        (:func:`estop_hold`). Returns what to write, or None when it is ignored (the wheels stay as
+        they are: zero)."""
         if self.reason is MotorStop.SHUTDOWN:
             return None
         if self.estop:
             self.ignored_estop += 1
+            return None
+        if hold:
+            self.ignored_starting += 1
             return None
         if age is not None and age > self.cmd_timeout_s:
             self.ignored_stale += 1
@@ -121,3 +130,17 @@ class MotorGate:
     def command_age(self, now: float) -> float | None:
         """Seconds since the last command that drove the wheels (None: none yet)."""
         return None if self.last_received is None else max(0.0, now - self.last_received)
+
+
+def estop_hold(
+    since_start: float, estop_seen: bool, estop_publishers: int, startup_hold_s: float, estop_wait_s: float
+) -> bool:
+    """Whether a robot node that started ``since_start`` s ago still waits to learn whether an e-stop
+    stands: until the first e-stop message; at least ``startup_hold_s`` when no e-stop publisher is
+    known (discovery may not have found it yet), and up to ``estop_wait_s`` while one is known but its
+    latched message has not arrived."""
+    if estop_seen:
+        return False
+    if since_start < startup_hold_s:
+        return True
+    return estop_publishers > 0 and since_start < estop_wait_s

@@ -43,7 +43,7 @@ from formation_msgs_py.runtime import declare_settings
 from .backends import MotorBackend, make_backend
 from .health import motors_report
 from .motor_settings import MotorsNodeSettings
-from .motors import MotorDecision, MotorGate
+from .motors import MotorDecision, MotorGate, estop_hold
 
 
 class MotorsNode(Node):
@@ -73,6 +73,8 @@ class MotorsNode(Node):
         s = self.settings
         self.backend: MotorBackend = backend if backend is not None else make_backend(s.motors)
         self.gate = MotorGate(s.cmd_timeout_s)
+        self._t_start = time.monotonic()
+        self._estop_seen = False
         self._lock = threading.Lock()
         self._error: str | None = None
         self._closed = False
@@ -137,11 +139,19 @@ class MotorsNode(Node):
             stamp = stamp_to_seconds(msg.header.stamp)
             if stamp > 0:
                 age = float(self.get_clock().now().nanoseconds) * 1e-9 - stamp
+        s = self.settings
+        hold = not self._estop_seen and estop_hold(
+            received - self._t_start,
+            self._estop_seen,
+            self.count_publishers(names.ESTOP_TOPIC),
+            s.startup_hold_s,
+            s.estop_wait_s,
+        )
         with self._lock:
             if self._closed:
                 return
             before = self.gate.ignored_stale
-            d = self.gate.on_command(v, w, received, age)
+            d = self.gate.on_command(v, w, received, age, hold)
             if d is not None:
                 self._apply(d)
             stale = self.gate.ignored_stale > before
@@ -156,6 +166,7 @@ class MotorsNode(Node):
         with self._lock:
             if self._closed:
                 return
+            self._estop_seen = True
             was = self.gate.estop
             d = self.gate.on_estop(engaged)
             if d is not None:

@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import json
 import threading
+import time
 from typing import Any
 
 from rclpy.node import Node
@@ -49,6 +50,7 @@ from formation_msgs_py.runtime import declare_settings
 from .backends import DriverError
 from .core import DriverCommand, DriverCore
 from .health import driver_report
+from .motors import estop_hold
 from .safety import StopReason
 from .settings import DriverSettings
 
@@ -118,6 +120,9 @@ class DriverNode(Node):
         self._robot = self.get_namespace().strip("/") or "unnamed"
         self._timer = self.create_timer(1.0 / s.control_rate_hz, self._on_timer)
         self.create_timer(s.diagnostics_period_s, self._publish_diagnostics)
+        self._t_start = time.monotonic()
+        self._estop_seen = False
+        self.core.starting = True
         self._last_reason: StopReason | str | None = "init"
         self._last_status = -1e18
         ns = self.get_namespace()
@@ -162,6 +167,8 @@ class DriverNode(Node):
     def _on_estop(self, msg: Any) -> None:
         engaged = bool(msg.data)
         with self._lock:
+            self._estop_seen = True
+            self.core.starting = False
             if self._closed or engaged == self.core.estop:
                 return
             self.core.estop = engaged
@@ -173,9 +180,17 @@ class DriverNode(Node):
             self.get_logger().info("e-stop released: following the plan again")
 
     def _on_timer(self) -> None:
+        s = self.settings
+        starting = False
+        if self.core.starting:  # until the e-stop's state is known (graph query outside the lock)
+            since = time.monotonic() - self._t_start
+            n = self.count_publishers(names.ESTOP_TOPIC) if since >= s.startup_hold_s else 0
+            starting = estop_hold(since, self._estop_seen, n, s.startup_hold_s, s.estop_wait_s)
         with self._lock:
             if self._closed:
                 return
+            if self.core.starting and not self._estop_seen:
+                self.core.starting = starting
             self._tick(self.now_s())
 
     def _tick(self, now: float) -> None:

@@ -7,7 +7,10 @@
   has ended (``plan_finished``);
 * the emergency stop on ``/formation/estop`` is engaged (``estop``, checked first after ``shutdown``;
   set by the node until a release arrives);
-* the driver is shutting down (``shutdown``, set by the node itself).
+* the driver is shutting down (``shutdown``, set by the node itself);
+* just started, it does not know yet whether an e-stop stands (``starting``, checked last; set by the
+  node until the first e-stop message or its start-up hold ends, see
+  :func:`jetbot_driver.motors.estop_hold`).
 
 Ages are checked both ways: by the message's stamp against the node's clock (the pose was captured, the
 plan made, that long ago) and by the time since the message arrived. The first catches a source that
@@ -31,6 +34,7 @@ class StopReason(str, Enum):
     PLAN_FINISHED = "plan_finished"
     ESTOP = "estop"
     SHUTDOWN = "shutdown"
+    STARTING = "starting"
 
 
 @dataclass(frozen=True)

@@ -46,6 +46,10 @@ class DriverSettings:
         Period of ``driver_status`` messages (also sent at once when the state changes), s.
     diagnostics_period_s : float
         Period of the driver's report on ``/diagnostics``, s.
+    startup_hold_s, estop_wait_s : float
+        After start the driver commands zero until it knows whether an e-stop stands: until the first
+        e-stop message, at least ``startup_hold_s``, and up to ``estop_wait_s`` while an e-stop
+        publisher is known whose latched message has not arrived (as ``jetbot-motors``), s.
     """
 
     control_rate_hz: float = field(default=20.0, metadata={"gt": 0.0, "le": 1000.0})
@@ -57,3 +61,5 @@ class DriverSettings:
     base_frame: str = "base_link"
     status_period_s: float = field(default=0.5, metadata={"gt": 0.0})
     diagnostics_period_s: float = field(default=1.0, metadata={"gt": 0.0})
+    startup_hold_s: float = field(default=MotorsNodeSettings.startup_hold_s, metadata={"ge": 0.0, "le": 10.0})
+    estop_wait_s: float = field(default=MotorsNodeSettings.estop_wait_s, metadata={"ge": 0.0, "le": 60.0})

@@ -9,7 +9,7 @@ import pytest
 
 from formation_msgs_py.diagnostics import Level
 from jetbot_driver.health import driver_report, motors_report
-from jetbot_driver.motors import MotorDecision, MotorGate, MotorStop
+from jetbot_driver.motors import MotorDecision, MotorGate, MotorStop, estop_hold
 from jetbot_driver.safety import StopReason
 
 
@@ -63,6 +63,18 @@ def test_shutdown_zeroes_and_nothing_drives_afterwards():
     g.on_command(0.3, 0.0, 10.0)
     assert g.on_shutdown() == MotorDecision(0.0, 0.0, MotorStop.SHUTDOWN)
     assert g.on_command(0.3, 0.0, 10.1) is None and g.on_estop(True) is None and g.check(99.0) is None
+
+
+def test_after_start_commands_wait_until_the_estop_state_is_known():
+    g = MotorGate(0.25)
+    assert g.on_command(0.2, 0.0, 10.5, hold=True) is None and g.ignored_starting == 1
+    assert g.reason is MotorStop.NO_COMMAND
+    assert g.on_command(0.2, 0.0, 11.0) is not None
+    # hold: the first second; then while a known e-stop publisher's latched value has not arrived
+    assert estop_hold(0.5, False, 0, 1.0, 5.0) and not estop_hold(0.5, True, 0, 1.0, 5.0)
+    assert not estop_hold(1.2, False, 0, 1.0, 5.0)
+    assert estop_hold(3.0, False, 1, 1.0, 5.0) and not estop_hold(5.5, False, 1, 1.0, 5.0)
+    assert not estop_hold(3.0, True, 1, 1.0, 5.0)
 
 
 def test_a_gate_needs_a_positive_timeout():

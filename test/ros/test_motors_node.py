@@ -282,10 +282,17 @@ class RecordingBackend:
 
 def test_the_timeout_runs_on_its_own_thread_even_when_no_executor_spins_the_node(probe: Probe):
     """The node is never added to an executor (as if its executor were stuck): the watchdog still zeroes."""
+    from rclpy.parameter import Parameter
+
     from jetbot_driver.motors_node import MotorsNode
 
     backend: Any = RecordingBackend()
-    node = MotorsNode(namespace="wbot", context=probe.ctx, backend=backend)
+    node = MotorsNode(
+        namespace="wbot",
+        context=probe.ctx,
+        backend=backend,
+        parameter_overrides=[Parameter("startup_hold_s", value=0.0)],
+    )
     try:
         msg = Twist()
         msg.linear.x = 0.2
