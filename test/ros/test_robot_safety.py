@@ -148,6 +148,12 @@ class Lab:
         with self.probe.lock:
             return json.loads(self.driver[rid][-1][1].data)["reason"] if self.driver[rid] else "none yet"
 
+    def reasons_since(self, rid: str, t: float) -> list[str | None]:
+        """Stop reasons of ``rid``'s driver statuses stamped after ``t`` (ROS time, s)."""
+        with self.probe.lock:
+            sts = [json.loads(m.data) for _, m in self.driver[rid]]
+        return [st["reason"] for st in sts if st["stamp"] > t]
+
     def truth_msgs(self, rid: str) -> list[Any]:
         with self.probe.lock:
             return [m for _, m in self.truth[rid]]
@@ -300,7 +306,10 @@ def test_ctrl_c_on_the_planner_stops_every_robot_within_one_control_period(lab: 
             return next((m for _, m in reversed(lab.plans[r]) if len(m.poses) == 1), None)
 
     wait_until(lambda: all(stop_plan(r) for r in IDS), 5.0, "every robot's stop plan")
-    wait_until(lambda: all(lab.driver_reason(r) == "plan_finished" for r in IDS), 3.0, "every driver at rest")
+    # at once at rest (plan_finished), not after the plan timeout (plan_stale)
+    wait_until(
+        lambda: all("plan_finished" in lab.reasons_since(r, t_int) for r in IDS), 3.0, "drivers at rest"
+    )
     lab.catch_up()
     for r in IDS:
         t_stop = stamp_to_seconds(stop_plan(r).header.stamp)

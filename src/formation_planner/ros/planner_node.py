@@ -360,8 +360,9 @@ class PlannerNode(Node):
         with self._lock:
             plan = self.supervisor.stop_plan(self.now_s())
         if plan is not None and self._publish_plan(plan, last=True):
+            end = time.monotonic() + 0.5  # let the reliable stop plans reach the drivers before exit
             for pub in self._plan_pubs.values():
-                pub.wait_for_all_acked(Duration(seconds=0.5))
+                pub.wait_for_all_acked(Duration(seconds=max(0.0, end - time.monotonic())))
             self.get_logger().info("stopping: stop plans sent, every driver commands zero")
         with self._pub_lock:
             self._closing = True
