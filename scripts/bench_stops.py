@@ -16,6 +16,12 @@ sends the scenario's goal, waits until every robot drives, then makes one event 
     e-stop.
 ``planner_sigint``
     Ctrl-C (SIGINT) of the planner: it sends its stop plans, then exits.
+``estop_cli``
+    ``formation-estop --once`` started at the event: end to end from the command line (Python start-up
+    and DDS discovery of a new process included), the planner alive.
+``estop_console``
+    Enter pressed in a ``formation-estop --console`` started with the lab (what an operator's station
+    runs), the planner alive.
 
 Figures per robot affected, from the event (ROS time, the same clock on one machine): ``cmd_zero_s``
 (commands zero for good, by the drivers' stamps: none for a frozen or dead driver), ``stop_s`` (the
@@ -56,7 +62,15 @@ from formation_planner.ros.settings import REPO_ROOT
 from formation_planner.ros.stops import commands_zero_after, motion_stop
 from formation_planner.scenario import load_scenario
 
-EVENTS = ("driver_frozen", "driver_killed", "estop_planner_alive", "estop_planner_dead", "planner_sigint")
+EVENTS = (
+    "driver_frozen",
+    "driver_killed",
+    "estop_planner_alive",
+    "estop_planner_dead",
+    "planner_sigint",
+    "estop_cli",
+    "estop_console",
+)
 STAMPED = ["-p", "cmd_vel_stamped:=true"]
 
 
@@ -161,9 +175,22 @@ def one_run(event: str, scen_path: Path, work: Path, k: int) -> list[dict[str, A
     for r in ids:
         launcher.start(f"driver_{r}", [*_script("jetbot-driver", "jetbot_driver.cli"), "--ros-args",
                                        "-r", f"__ns:=/{r}", *STAMPED])  # fmt: skip
+    console = None
+    if event == "estop_console":
+        import subprocess
+
+        cmd = [*_script("formation-estop", "formation_planner.ros.estop_cli"), "--console", "--timeout", "30"]
+        console = subprocess.Popen(
+            cmd, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        )
     probe = Probe(ids)
     procs = {c.name: c.proc for c in launcher.children}
     try:
+        if console is not None:
+            assert console.stdout is not None
+            line = console.stdout.readline()
+            if "ready" not in line:
+                raise RuntimeError(f"formation-estop --console did not start: {line!r}")
         wait(
             lambda: probe.status is not None and probe.status.state is PlannerState.WAITING_FOR_GOAL,
             60,
@@ -191,7 +218,14 @@ def one_run(event: str, scen_path: Path, work: Path, k: int) -> list[dict[str, A
             probe.estop_pub.publish(Bool(data=True))
         elif event == "planner_sigint":
             os.kill(procs["planner"].pid, signal.SIGINT)
-        time.sleep(2.5)
+        elif event == "estop_cli":
+            cli = [*_script("formation-estop", "formation_planner.ros.estop_cli"), "--once"]
+            launcher.start("estop", cli)
+        elif event == "estop_console":
+            assert console is not None and console.stdin is not None
+            console.stdin.write("\n")
+            console.stdin.flush()
+        time.sleep(2.5 if event != "estop_cli" else 6.0)
         rows = []
         with probe.lock:
             cmds = {r: list(probe.cmds[r]) for r in affected}
@@ -207,6 +241,13 @@ def one_run(event: str, scen_path: Path, work: Path, k: int) -> list[dict[str, A
             os.kill(procs[f"driver_{ids[0]}"].pid, signal.SIGCONT)
         return rows
     finally:
+        if console is not None:
+            if console.stdin is not None:
+                console.stdin.close()
+            try:
+                console.wait(timeout=10)
+            except Exception:
+                console.kill()
         probe.close()
         launcher.stop_all()
 
@@ -230,7 +271,9 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     rows: list[dict[str, Any]] = []
-    with tempfile.TemporaryDirectory(prefix="bench-stops-") as work:
+    keep = os.environ.get("BENCH_STOPS_KEEP")  # a directory: keep the runs' logs there
+    with tempfile.TemporaryDirectory(prefix="bench-stops-") as tmp:
+        work = keep or tmp
         for k in range(args.repeats):
             for ev in events:
                 load = os.getloadavg()[0]

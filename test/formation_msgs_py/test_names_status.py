@@ -25,6 +25,19 @@ def test_topic_info_and_subscription_qos():
     assert names.topic_info("/jetbot1/unknown") is None
     sub = names.subscription_qos(names.STATUS_QOS)
     assert sub.reliable and not sub.transient_local and sub.depth == names.STATUS_QOS.depth
+    # where a late joiner must see the last message, the subscriber is transient local too
+    for latched in (names.GOAL_QOS, names.ESTOP_QOS):
+        sub = names.subscription_qos(latched)
+        assert sub.reliable and sub.transient_local and sub.depth == latched.depth
+    assert names.topic_info(names.ESTOP_TOPIC) == (names.BOOL_TYPE, names.ESTOP_QOS)
+    for volatile in (
+        names.POSE_QOS,
+        names.CMD_QOS,
+        names.PLAN_QOS,
+        names.DRIVER_STATUS_QOS,
+        names.MARKERS_QOS,
+    ):
+        assert not names.subscription_qos(volatile).transient_local
     assert names.robot_topics(["a", "b"]) == [
         "/a/pose",
         "/a/plan",
@@ -41,9 +54,13 @@ def test_message_layer_imports_without_ros():
         "import formation_msgs_py.names, formation_msgs_py.goal, formation_msgs_py.status\n"
         "import formation_msgs_py.markers, formation_msgs_py.convert\n"
         "import jetbot_driver.controller, jetbot_driver.core, jetbot_driver.kinematics\n"
-        "import jetbot_driver.safety\n"
-        "import jetbot_driver.backends, jetbot_driver.cli\n"
+        "import jetbot_driver.safety, jetbot_driver.motors, jetbot_driver.health\n"
+        "import jetbot_driver.motor_settings\n"
+        "import jetbot_driver.backends, jetbot_driver.cli, jetbot_driver.motors_cli\n"
         "import formation_planner.ros.supervisor, formation_planner.ros.simlab, formation_planner.ros.goals\n"
+        "import formation_planner.ros.tracking, formation_planner.ros.goal_state\n"
+        "import formation_planner.ros.health\n"
+        "import formation_planner.ros.stops\n"
         "import formation_planner.ros.report\n"
         "assert 'rclpy' not in [m for m in sys.modules if sys.modules[m] is not None]\n"
     )
@@ -64,8 +81,11 @@ def test_status_round_trip():
         replan={"seq": 3, "t0": 1.0, "status": "optimal", "solve_ms": 12.5, "message": ""},
         solve_ms=rolling_figures([10.0, 20.0, 30.0]),
         goal_errors_m={"jetbot1": 0.25},
+        estop=True,
+        uncontrolled={"jetbot2": {"v": [0.1, -0.2], "position_error_m": 0.3, "velocity_error_mps": 0.4}},
     )
     back = PlannerStatus.from_json(st.to_json())
+    assert back.estop and back.uncontrolled["jetbot2"]["v"] == [0.1, -0.2]
     assert back.to_dict() == st.to_dict()
     assert back.state is PlannerState.HOLDING and back.stale == ("jetbot2",)
     with pytest.raises(ValueError, match="schema"):

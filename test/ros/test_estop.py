@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import time
 
@@ -60,7 +61,10 @@ def test_formation_estop_engages_releases_and_a_holder_exits_on_a_release(probe:
         )
 
     r = run("--once")
-    assert r.returncode == 0 and "e-stop engaged on /formation/estop: 1 node(s) acknowledged" in r.stdout, r
+    # (nodes of an earlier test may linger in the DDS graph until their lease ends: count at least 1)
+    assert r.returncode == 0 and re.search(
+        r"e-stop engaged on /formation/estop: [1-9]\d* node\(s\) ack", r.stdout
+    ), r
     wait_until(lambda: seen and seen[-1][1].data is True, 3.0, "the stop at the probe")
     r = run("--release")
     assert r.returncode == 0 and "e-stop released" in r.stdout, r
@@ -96,3 +100,35 @@ def test_formation_estop_says_when_nobody_listens_and_refuses_bad_arguments():
         [script("formation-estop"), "--timeout", "-1"], env=env, capture_output=True, text=True, timeout=60
     )
     assert r.returncode == 2 and "--timeout must be > 0" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_formation_estop_console_stops_and_releases_on_each_line(probe: Probe):
+    seen = probe.collect(Bool, names.ESTOP_TOPIC, names.ESTOP_QOS)
+    con = subprocess.Popen(
+        [script("formation-estop"), "--console", "--timeout", "20"],
+        env=ros_env(),
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
+    assert con.stdin is not None and con.stdout is not None
+    try:
+        assert re.search(r"ready, [1-9]\d* node\(s\) subscribed", con.stdout.readline())
+        assert not seen, "the console published before it was told to"
+        con.stdin.write("\n")
+        con.stdin.flush()
+        assert "e-stop ENGAGED: " in con.stdout.readline()
+        wait_until(lambda: seen and seen[-1][1].data is True, 3.0, "the stop")
+        con.stdin.write("bogus\nr\n")
+        con.stdin.flush()
+        assert "unknown command 'bogus'" in con.stdout.readline()
+        assert "e-stop released" in con.stdout.readline()
+        wait_until(lambda: seen[-1][1].data is False, 3.0, "the release")
+        con.stdin.write("q\n")
+        con.stdin.flush()
+        assert con.wait(timeout=15.0) == 0
+    finally:
+        if con.poll() is None:
+            con.kill()
+            con.wait()

@@ -5,12 +5,18 @@ Usage::
     formation-estop                 # stop every robot; keeps the stop published until Ctrl-C
     formation-estop --once          # stop every robot, wait for the nodes to acknowledge, exit
     formation-estop --release       # release: drivers follow their plans again, the planner replans
+    formation-estop --console       # ready in advance: Enter stops every robot, r + Enter releases
     formation-estop ... --ros-args -e 42   # ROS arguments last
 
 The stop is ``std_msgs/Bool`` ``true`` on ``/formation/estop`` (reliable, transient local on both sides):
 every ``jetbot-driver`` and ``jetbot-motors`` zeroes its robot at once, ``formation-sim-node`` stops its
 simulated robots, and ``formation-planner`` shows ``estopped`` and holds every robot in place. They stay
 stopped until a ``false`` arrives: leaving this command (Ctrl-C, or ``--once``) does not release it.
+
+Starting a Python process and discovering the lab's nodes takes one to three seconds, during which the
+robots drive on: for an operator's station, start ``formation-estop --console`` beforehand; it
+discovers the nodes once, then each Enter stops every robot within milliseconds (``r`` and Enter
+releases, ``q`` or end of input leaves it, the stop as it stands).
 
 While ``formation-estop`` runs, its stop is latched for nodes that start later (a driver restarted by
 systemd sees the standing stop); once it has exited only the running nodes remember it. It exits by
@@ -45,6 +51,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--release", action="store_true", help="release the stop (publish false) and exit")
     p.add_argument("--once", action="store_true", help="exit once the nodes have acknowledged the stop")
     p.add_argument(
+        "--console",
+        action="store_true",
+        help="wait for the lab, then read commands: Enter stops, r releases, q quits",
+    )
+    p.add_argument(
         "--timeout",
         type=float,
         default=3.0,
@@ -72,6 +83,50 @@ def _wait_acked(pub: Any, timeout: float, settle: float = 1.0) -> int:
     return int(pub.get_subscription_count())
 
 
+def _console(pub: Any, timeout: float) -> int:
+    """The ``--console`` loop: Enter (or ``s``) stops, ``r`` releases, ``q`` / end of input quits."""
+    from std_msgs.msg import Bool
+
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    for sig in (signal.SIGINT, signal.SIGTERM):  # a blocking read of stdin must end on a signal
+        signal.signal(sig, interrupt)
+    try:
+        return _console_loop(pub, timeout, Bool)
+    except KeyboardInterrupt:
+        return 0
+
+
+def _console_loop(pub: Any, timeout: float, Bool: Any) -> int:
+    end = time.monotonic() + timeout
+    while pub.get_subscription_count() == 0 and time.monotonic() < end:
+        time.sleep(0.05)
+    time.sleep(min(1.0, max(0.0, end - time.monotonic())))  # let the rest of the lab be discovered
+    print(
+        f"{PROG}: ready, {pub.get_subscription_count()} node(s) subscribed to {names.ESTOP_TOPIC}. "
+        "Enter: stop every robot; r + Enter: release; q: quit (the stop stays as it is)",
+        flush=True,
+    )
+    for line in sys.stdin:
+        cmd = line.strip().lower()
+        if cmd in ("q", "quit", "exit"):
+            break
+        if cmd not in ("", "s", "stop", "r", "release"):
+            print(f"{PROG}: unknown command {cmd!r}: Enter stops, r releases, q quits", flush=True)
+            continue
+        engage = cmd in ("", "s", "stop")
+        t = time.monotonic()
+        pub.publish(Bool(data=engage))
+        from rclpy.duration import Duration
+
+        pub.wait_for_all_acked(Duration(seconds=1.0))
+        what = "e-stop ENGAGED" if engage else "e-stop released"
+        print(f"{PROG}: {what}: {pub.get_subscription_count()} node(s) acknowledged within "
+              f"{1e3 * (time.monotonic() - t):.0f} ms", flush=True)  # fmt: skip
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``formation-estop``."""
     from formation_msgs_py.runtime import split_own_args
@@ -80,6 +135,9 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(own)
     if not args.timeout > 0:
         print(f"{PROG}: error: --timeout must be > 0, got {args.timeout}", file=sys.stderr)
+        return 2
+    if args.console and (args.release or args.once):
+        print(f"{PROG}: error: --console takes no --release or --once", file=sys.stderr)
         return 2
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -98,8 +156,11 @@ def main(argv: list[str] | None = None) -> int:
     executor.add_node(node)
     spinner = threading.Thread(target=executor.spin, daemon=True)
     try:
-        engage = not args.release
         pub = node.create_publisher(Bool, names.ESTOP_TOPIC, profile(names.ESTOP_QOS))
+        if args.console:
+            spinner.start()
+            return _console(pub, args.timeout)
+        engage = not args.release
         pub.publish(Bool(data=engage))
         t_pub = time.monotonic()
         what = "e-stop engaged" if engage else "e-stop released"
