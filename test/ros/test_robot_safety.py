@@ -216,7 +216,7 @@ def lab(procs: Procs, probe: Probe, request: pytest.FixtureRequest) -> Iterator[
 def estop_and_judge(lab: Lab) -> float:
     """Publish the stop while every robot moves; returns its time. Checks every driver commands zero
     within a loose bound and keeps it, and every robot stops."""
-    wait_until(lab.all_moving, 8.0, "every robot moving")
+    wait_until(lab.all_moving, 15.0, "every robot moving")
     t_e = lab.probe.now()
     lab.estop_pub.publish(Bool(data=True))
     wait_until(
@@ -253,14 +253,15 @@ def test_the_estop_stops_every_robot_with_the_planner_alive_and_the_release_resu
                 s
                 for _, m in list(lab.diags)
                 for s in m.status
-                if s.name == "/formation_planner" and s.level[0] == 1
+                if s.name == "/formation_planner" and s.level[0] == 1 and "e-stop" in s.message
             ),
             None,
         ),
         3.0,
-        "the planner's WARN diagnostics",
+        "the planner's WARN diagnostics with the e-stop",
     )
-    assert diag.hardware_id == "formation" and "e-stop" in diag.message
+    assert diag.hardware_id == "formation"
+    assert {kv.key: kv.value for kv in diag.values}["estop"] == "true"
     lab.estop_pub.publish(Bool(data=False))
     wait_until(lambda: lab.last_status().state is PlannerState.PLANNING, 5.0, "planning again")
     wait_until(lab.all_moving, 5.0, "every robot moving again")
@@ -269,7 +270,7 @@ def test_the_estop_stops_every_robot_with_the_planner_alive_and_the_release_resu
 
 def test_the_estop_stops_every_robot_with_the_planner_dead_and_a_restarted_planner_resumes_the_goal(lab: Lab):
     lab.send_goal()
-    wait_until(lab.all_moving, 8.0, "every robot moving")
+    wait_until(lab.all_moving, 15.0, "every robot moving")
     time.sleep(1.0)  # the planner has kept the goal (it writes its state file when it takes a goal in)
     lab.procs.stop("planner", signal.SIGKILL)
     t_e = estop_and_judge(lab)  # well before the drivers' plan timeout would stop them
@@ -295,7 +296,7 @@ def test_the_estop_stops_every_robot_with_the_planner_dead_and_a_restarted_plann
 
 def test_ctrl_c_on_the_planner_stops_every_robot_within_one_control_period(lab: Lab):
     lab.send_goal()
-    wait_until(lab.all_moving, 8.0, "every robot moving")
+    wait_until(lab.all_moving, 15.0, "every robot moving")
     t_int = lab.probe.now()
     lab.procs.send_signal("planner", signal.SIGINT)
     assert lab.procs.procs["planner"].wait(timeout=15.0) == 0

@@ -13,23 +13,28 @@ position error
     Distance from where the plan that was in force at ``t - lookback_s`` puts the robot at ``t``
     (default ``lookback_s`` 0: the plan in force at ``t``). A plan is in force from when it was
     published. Every replan starts from the measured poses, so this error only grows over the time
-    since the last replan; a larger ``lookback_s`` also counts the replans' own changes (a plan
-    0.5 s old differs from the newest by up to 0.13 m in healthy runs of the simulated lab).
+    since the last replan; a larger ``lookback_s`` also counts the replans' own changes (on a
+    healthy run of the simulated lab, seed 4 with 3 mm pose noise, the 99th percentile is 0.02 m
+    with no lookback and 0.12 m with 0.5 s).
 velocity error
     Norm of the difference between the measured velocity (least-squares slope of the positions over
     the last ``window_s``) and the planned velocity averaged over the same poses (each pose against the
     plan in force when it was taken). This is the error that sees a robot driving on when its plans
     say stop, or standing when they say go.
 
-Thresholds: ``threshold_multiple`` times the 99th percentile of each error in healthy runs
-(``position_error_p99_m``, ``velocity_error_p99_mps``; the defaults were measured on the simulated lab,
-see ``scripts/tracking_stats.py``, which measures them on any recorded run, a real lab's included).
+Thresholds: ``threshold_multiple`` (3) times the 99th percentile of each error in healthy runs
+(``position_error_p99_m`` 0.06 m, ``velocity_error_p99_mps`` 0.08 m/s: 0.18 m and 0.24 m/s). The
+defaults are the percentiles of five ``formation-demo`` runs that reached their goals without a
+collision (seeds 1-4 with MILP, ``ccilq_square`` with CCILQ, three of them with 3 mm pose noise;
+2748 evaluations: p99 0.058 m and 0.078 m/s), measured with ``scripts/tracking_stats.py``, which
+measures them on any recorded run, a real lab's included.
 
 Entry points: :class:`UncontrolledSettings`, :class:`TrackingMonitor`, :func:`lsq_velocity`.
 """
 
 from __future__ import annotations
 
+import bisect
 import math
 from collections import deque
 from collections.abc import Iterable, Mapping
@@ -124,24 +129,31 @@ def lsq_velocity(times: FloatArray, xy: FloatArray) -> tuple[float, float]:
     return float(v[0]), float(v[1])
 
 
-@dataclass
 class _PlanRecord:
-    published: float
-    times: FloatArray
-    xy: FloatArray
+    """One plan sent to a robot: when, its sample times and positions, its step velocities."""
+
+    def __init__(self, published: float, times: FloatArray, xy: FloatArray) -> None:
+        self.published = published
+        self.times = times
+        self.xy = xy
+        self._t = [float(v) for v in times]
+        if len(times) >= 2:
+            steps = np.diff(xy, axis=0) / np.diff(times)[:, None]
+            self._v = [(float(a), float(b)) for a, b in steps]
+        else:
+            self._v = []
 
     def position(self, t: float) -> FloatArray:
         x = np.interp(t, self.times, self.xy[:, 0])
         y = np.interp(t, self.times, self.xy[:, 1])
         return np.array([x, y])
 
-    def velocity(self, t: float) -> FloatArray:
-        n = len(self.times)
-        if n < 2 or t < self.times[0] or t >= self.times[-1]:
-            return np.zeros(2)
-        k = int(np.searchsorted(self.times, t, side="right") - 1)
-        k = min(max(k, 0), n - 2)
-        return np.asarray((self.xy[k + 1] - self.xy[k]) / (self.times[k + 1] - self.times[k]))
+    def velocity(self, t: float) -> tuple[float, float]:
+        """Planned velocity at ``t``: the step's, zero outside the plan."""
+        if not self._v or t < self._t[0] or t >= self._t[-1]:
+            return 0.0, 0.0
+        k = min(max(bisect.bisect_right(self._t, t) - 1, 0), len(self._v) - 1)
+        return self._v[k]
 
 
 @dataclass
@@ -208,10 +220,16 @@ class TrackingMonitor:
             return None
         arr = np.asarray(window)
         v_meas = lsq_velocity(arr[:, 0], arr[:, 1:3])
-        v_plan = np.mean(
-            [(p.velocity(t) if (p := self._in_force(r, t)) is not None else np.zeros(2)) for t in arr[:, 0]],
-            axis=0,
-        )
+        # each pose against the plan in force when it was taken (plans are kept in publishing order)
+        published = [p.published for p in r.plans]
+        sx = sy = 0.0
+        for t in arr[:, 0]:
+            i = bisect.bisect_right(published, float(t)) - 1
+            if i >= 0:
+                vx, vy = r.plans[i].velocity(float(t))
+                sx += vx
+                sy += vy
+        v_plan = (sx / len(arr), sy / len(arr))
         pos_err = float(np.hypot(*(arr[-1, 1:3] - ref.position(ts))))
         vel_err = float(np.hypot(v_meas[0] - v_plan[0], v_meas[1] - v_plan[1]))
         beyond = pos_err > s.position_threshold_m or vel_err > s.velocity_threshold_mps
