@@ -27,5 +27,5 @@
     status_period_s: 0.5           # s: driver_status period (also sent on every change)
     diagnostics_period_s: 1.0      # s: period of the report on /diagnostics
     startup_hold_s: 1.0            # s: after start, zero this long unless an e-stop message arrives first
-    estop_wait_s: 5.0              # s: ...or up to this long while a known e-stop publisher's latched value is due
+    estop_wait_s: 3.0              # s: ...or up to this long while a known e-stop publisher's latched value is due
 # The motors are not the driver's: jetbot-motors drives them from cmd_vel (config/ros/motors.yaml).

@@ -5,7 +5,7 @@
   ros__parameters:
     cmd_timeout_s: 0.25            # s: no cmd_vel for this long -> wheels zeroed (formation-sim-node: same)
     startup_hold_s: 1.0            # s: after start, commands ignored this long (or until an e-stop message)
-    estop_wait_s: 5.0              # s: ...or up to this long while a known e-stop publisher's latched value is due
+    estop_wait_s: 3.0              # s: ...or up to this long while a known e-stop publisher's latched value is due
     watchdog_rate_hz: 50.0         # Hz: the timeout's own thread checks this often
     cmd_vel_stamped: false         # true: subscribe to geometry_msgs/TwistStamped (driver's cmd_vel_stamped)
     diagnostics_period_s: 1.0      # s: period of the report on /diagnostics

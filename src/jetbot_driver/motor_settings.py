@@ -82,7 +82,7 @@ class MotorsNodeSettings:
 
     cmd_timeout_s: float = field(default=0.25, metadata=CMD_TIMEOUT_META)
     startup_hold_s: float = field(default=1.0, metadata={"ge": 0.0, "le": 10.0})
-    estop_wait_s: float = field(default=5.0, metadata={"ge": 0.0, "le": 60.0})
+    estop_wait_s: float = field(default=3.0, metadata={"ge": 0.0, "le": 60.0})
     watchdog_rate_hz: float = field(default=50.0, metadata={"ge": 5.0, "le": 1000.0})
     cmd_vel_stamped: bool = False
     diagnostics_period_s: float = field(default=1.0, metadata={"gt": 0.0})

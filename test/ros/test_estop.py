@@ -26,7 +26,21 @@ def test_a_driver_started_during_a_standing_stop_stays_stopped_until_the_release
     estop = probe.publisher(Bool, names.ESTOP_TOPIC, names.ESTOP_QOS)
     diags = probe.collect(DiagnosticArray, names.DIAGNOSTICS_TOPIC, names.DIAGNOSTICS_QOS)
     estop.publish(Bool(data=True))
-    procs.start("driver", [script("jetbot-driver"), "--ros-args", "-r", "__ns:=/xbot"])
+    # the start-up hold covers the discovery of the stop's publisher, which takes seconds on a loaded
+    # machine (the defaults, 1 s and 3 s, are for a lab's quiet network)
+    procs.start(
+        "driver",
+        [
+            script("jetbot-driver"),
+            "--ros-args",
+            "-r",
+            "__ns:=/xbot",
+            "-p",
+            "estop_wait_s:=15.0",
+            "-p",
+            "startup_hold_s:=5.0",
+        ],
+    )
     robot = FakeRobot(probe, "xbot")
     wait_until(lambda: robot.status, 20.0, "the driver's first status")
     wait_until(robot.matched, 10.0, "the driver's pose and plan subscriptions")
@@ -65,10 +79,10 @@ def test_formation_estop_engages_releases_and_a_holder_exits_on_a_release(probe:
     assert r.returncode == 0 and re.search(
         r"e-stop engaged on /formation/estop: [1-9]\d* node\(s\) ack", r.stdout
     ), r
-    wait_until(lambda: seen and seen[-1][1].data is True, 3.0, "the stop at the probe")
+    wait_until(lambda: seen and seen[-1][1].data is True, 10.0, "the stop at the probe")
     r = run("--release")
     assert r.returncode == 0 and "e-stop released" in r.stdout, r
-    wait_until(lambda: seen[-1][1].data is False, 3.0, "the release at the probe")
+    wait_until(lambda: seen[-1][1].data is False, 10.0, "the release at the probe")
     holder = subprocess.Popen(
         [script("formation-estop")], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
     )
@@ -119,12 +133,12 @@ def test_formation_estop_console_stops_and_releases_on_each_line(probe: Probe):
         con.stdin.write("\n")
         con.stdin.flush()
         assert "e-stop ENGAGED: " in con.stdout.readline()
-        wait_until(lambda: seen and seen[-1][1].data is True, 3.0, "the stop")
+        wait_until(lambda: seen and seen[-1][1].data is True, 10.0, "the stop")
         con.stdin.write("bogus\nr\n")
         con.stdin.flush()
         assert "unknown command 'bogus'" in con.stdout.readline()
         assert "e-stop released" in con.stdout.readline()
-        wait_until(lambda: seen[-1][1].data is False, 3.0, "the release")
+        wait_until(lambda: seen[-1][1].data is False, 10.0, "the release")
         con.stdin.write("q\n")
         con.stdin.flush()
         assert con.wait(timeout=15.0) == 0

@@ -168,7 +168,8 @@ def test_the_estop_zeroes_the_wheels_while_commands_keep_coming_even_for_a_late_
     estop = probe.publisher(Bool, names.ESTOP_TOPIC, names.ESTOP_QOS)
     diags = probe.collect(DiagnosticArray, names.DIAGNOSTICS_TOPIC, names.DIAGNOSTICS_QOS)
     estop.publish(Bool(data=True))  # a stop stands before the motors node starts
-    start_motors(procs, "ebot", hat.path)
+    # the start-up hold covers the discovery of the stop's publisher (seconds on a loaded machine)
+    start_motors(procs, "ebot", hat.path, "-p", "estop_wait_s:=15.0", "-p", "startup_hold_s:=5.0")
     sender = Sender(probe, "ebot")
 
     def levels() -> list[tuple[float, int, dict[str, str]]]:

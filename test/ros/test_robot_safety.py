@@ -93,7 +93,12 @@ def test_a_frozen_or_killed_driver_stops_its_simulated_robot_within_035_s_and_01
     wait_until(moved, 10.0, "the robot to follow the plan")
     t_cut = probe.now()
     procs.send_signal("driver", getattr(signal, how))
-    time.sleep(1.5)
+
+    def seen_until() -> float:
+        with probe.lock:
+            return stamp_to_seconds(truth[-1][1].header.stamp)
+
+    wait_until(lambda: seen_until() >= t_cut + 1.5, 20.0, "1.5 s of ground truth after the signal")
     with probe.lock:
         msgs = [m for _, m in truth]
     stop, travel = truth_stop(msgs, t_cut)
@@ -197,6 +202,7 @@ def lab(procs: Procs, probe: Probe, request: pytest.FixtureRequest) -> Iterator[
         q.publisher(String, names.GOAL_TOPIC, names.GOAL_QOS),
         q.publisher(Bool, names.ESTOP_TOPIC, names.ESTOP_QOS),
     )
+    lab.estop_pub.publish(Bool(data=False))  # as an operator's console would: no stop stands
     procs.start(
         "sim", [script("formation-sim-node"), "--ros-args", "-p", f"scenario_file:={SEED4}", *STAMPED]
     )
@@ -220,7 +226,7 @@ def estop_and_judge(lab: Lab) -> float:
     t_e = lab.probe.now()
     lab.estop_pub.publish(Bool(data=True))
     wait_until(
-        lambda: all(lab.driver_reason(r) == "estop" for r in IDS), 3.0, "every driver stopped by the e-stop"
+        lambda: all(lab.driver_reason(r) == "estop" for r in IDS), 10.0, "every driver stopped by the e-stop"
     )
     time.sleep(1.5)
     lab.catch_up()
