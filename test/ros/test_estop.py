@@ -70,9 +70,8 @@ def test_formation_estop_engages_releases_and_a_holder_exits_on_a_release(probe:
     env = ros_env()
 
     def run(*args: str) -> subprocess.CompletedProcess[str]:
-        return subprocess.run(
-            [script("formation-estop"), *args], env=env, capture_output=True, text=True, timeout=60
-        )
+        cmd = [script("formation-estop"), *args, "--timeout", "15"]  # discovery on a loaded machine
+        return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=60)
 
     r = run("--once")
     # (nodes of an earlier test may linger in the DDS graph until their lease ends: count at least 1)
@@ -89,11 +88,11 @@ def test_formation_estop_engages_releases_and_a_holder_exits_on_a_release(probe:
     try:
         wait_until(lambda: seen[-1][1].data is True, 20.0, "the holder's stop")
         time.sleep(1.5)
-        assert holder.poll() is None, "the holder exited on its own"
+        assert holder.poll() is None, f"the holder exited on its own: {holder.communicate()[0]}"
         r = run("--release")
-        assert r.returncode == 0
+        assert r.returncode == 0, r
         out, _ = holder.communicate(timeout=15.0)
-        assert holder.returncode == 0 and "released by another publisher" in out
+        assert holder.returncode == 0 and "released by another publisher" in out, out
     finally:
         if holder.poll() is None:
             holder.kill()
