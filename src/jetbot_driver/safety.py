@@ -5,7 +5,12 @@
 * it has no pose yet (``no_pose``) or its newest pose is older than ``pose_timeout_s`` (``pose_stale``);
 * it has no plan (``no_plan``), its plan is older than ``plan_timeout_s`` (``plan_stale``) or its plan
   has ended (``plan_finished``);
-* the driver is shutting down (``shutdown``, set by the node itself).
+* the emergency stop on ``/formation/estop`` is engaged (``estop``, checked first after ``shutdown``;
+  set by the node until a release arrives);
+* the driver is shutting down (``shutdown``, set by the node itself);
+* just started, it does not know yet whether an e-stop stands (``starting``, checked last; set by the
+  node until the first e-stop message or its start-up hold ends, see
+  :func:`jetbot_driver.motors.estop_hold`).
 
 Ages are checked both ways: by the message's stamp against the node's clock (the pose was captured, the
 plan made, that long ago) and by the time since the message arrived. The first catches a source that
@@ -27,7 +32,9 @@ class StopReason(str, Enum):
     NO_PLAN = "no_plan"
     PLAN_STALE = "plan_stale"
     PLAN_FINISHED = "plan_finished"
+    ESTOP = "estop"
     SHUTDOWN = "shutdown"
+    STARTING = "starting"
 
 
 @dataclass(frozen=True)
