@@ -11,8 +11,9 @@
     hold_lead_s: 0.1               # s: a held robot stops where its plan puts it this far ahead
     markers_period_s: 0.5          # s: /formation/markers period
     use_scenario_goals: false      # true: the scenario file's goals are in force from the start
-    safety_margin_m: -1.0          # m: MILP safety_margin override (negative: the scenario's)
-    time_limit_s: 0.0              # s: MILP time_limit per replan override (0: the scenario's)
+    safety_margin_m: -1.0          # m: safety_margin override of the planner that runs (negative: the scenario's)
+    time_limit_s: 0.0              # s: time_limit per replan override of the planner that runs (0: the scenario's)
+    deadline_s: 0.08               # s: hard deadline per replan (solver in a worker process; late -> reactive plan); 0: off
     goal_state_file: auto          # last accepted goal, for a restart ("auto": $XDG_STATE_HOME/formation-stack/
                                    #   planner_goal_domain<ROS_DOMAIN_ID>.json; "": not kept)
     restore_goal: true             # on start, resume the goal of goal_state_file

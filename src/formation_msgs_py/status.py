@@ -24,6 +24,9 @@ key                    meaning
 ``estop``              true while ``/formation/estop`` stands (state ``estopped``)
 ``uncontrolled``       robots whose measured motion has left their plan: ``{id: {v: [vx, vy],
                        position_error_m, velocity_error_mps, since}}`` (estimated velocity, m/s)
+``outcomes``           counts over the last replans (the ``solve_ms`` window) of each ``PlanStatus``
+                       value, and ``deadline_miss``: replans whose solver answer came too late, so that
+                       the reactive mode's plan (``reactive``) went out instead
 =====================  ==================================================================================
 
 ``goal.source`` says where the goal in force came from: ``topic``, ``scenario file`` or ``state file``
@@ -72,6 +75,7 @@ class PlannerStatus:
     goal_errors_m: Mapping[str, float] = field(default_factory=dict)
     estop: bool = False
     uncontrolled: Mapping[str, Any] = field(default_factory=dict)
+    outcomes: Mapping[str, int] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -91,6 +95,7 @@ class PlannerStatus:
             "goal_errors_m": {k: round(float(v), 4) for k, v in self.goal_errors_m.items()},
             "estop": self.estop,
             "uncontrolled": _plain(self.uncontrolled),
+            "outcomes": dict(self.outcomes),
         }
 
     def to_json(self) -> str:
@@ -117,6 +122,7 @@ class PlannerStatus:
             goal_errors_m=d.get("goal_errors_m") or {},
             estop=bool(d.get("estop", False)),
             uncontrolled=d.get("uncontrolled") or {},
+            outcomes={str(k): int(v) for k, v in (d.get("outcomes") or {}).items()},
         )
 
     @staticmethod

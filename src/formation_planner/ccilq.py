@@ -511,7 +511,7 @@ class CcilqProblem:
     pos_lo, pos_hi : ndarray, shape (R, 2)
         Bounds of each robot's centre (the arena shrunk by its radius), m.
     obstacles : tuple of ConvexPolygon
-        Raw obstacles (interiors ``{p : L p < b}``).
+        Raw obstacles (interiors ``{p : L p < b}``), where they are at the plan's start.
     obstacle_clearance : ndarray, shape (R, O, N)
         Hard clearance target ``c`` of each robot from each obstacle at steps 1..N (the chance
         constraint is ``P(sd >= c) >= 1 - epsilon``), m; ``-inf`` disables one.
@@ -531,6 +531,9 @@ class CcilqProblem:
         ``(i, j)`` and ``(j, i)`` set: shared. Default: the robot of larger index yields.
     soft_weight : float
         Weight of the soft clearance penalty, per m^2 per step.
+    obstacle_velocities : ndarray, shape (O, 2), optional
+        Constant velocities of the obstacles, m/s (default: static): at step k an obstacle is where it
+        is at the start moved by ``k dt`` times its velocity.
     midpoint : bool
         Unicycle steps with the heading at mid-step (``x+ = x + dt v cos(phi + dt omega / 2)``, see
         :func:`formation_planner.dynamics.midpoint_step`), the chord a real turning robot drives;
@@ -562,6 +565,7 @@ class CcilqProblem:
     pair_owner: FloatArray | None = None
     soft_weight: float = 0.0
     midpoint: bool = False
+    obstacle_velocities: FloatArray | None = None
 
     @property
     def n_robots(self) -> int:
@@ -1095,8 +1099,13 @@ class _Game:
         n_obs = self.n_obs
         sd = np.empty((*lead[:-2], self.R, n_obs, self.N))
         nr = np.empty((*lead[:-2], self.R, n_obs, self.N, 2))
+        vel = self.pb.obstacle_velocities
+        steps = self.pb.dt * np.arange(1, self.N + 1)  # (N,) time of steps 1..N
         for o, poly in enumerate(self.pb.obstacles):
-            d, gr = polygon_distance(flat, poly)
+            if vel is not None and np.any(vel[o] != 0.0):  # in the moving obstacle's own frame
+                d, gr = polygon_distance((P - steps[:, None] * vel[o]).reshape(-1, 2), poly)
+            else:
+                d, gr = polygon_distance(flat, poly)
             sd[..., o, :] = d.reshape(lead)
             nr[..., o, :, :] = gr.reshape(*lead, 2)
         rel = P[..., self.pi, :, :] - P[..., self.pj, :, :]  # (..., P, N, 2)
@@ -1951,8 +1960,11 @@ def monte_carlo(
     P = X[:, :, 1:, :2]  # (M, R, N, 2)
     n_obs = len(problem.obstacles)
     viol_o = np.zeros((R, n_obs, N))
+    vel = problem.obstacle_velocities
+    steps = problem.dt * np.arange(1, N + 1)
     for o, poly in enumerate(problem.obstacles):
-        sd, _ = polygon_distance(P.reshape(-1, 2), poly)
+        Q = P if vel is None else P - steps[:, None] * vel[o]  # the obstacle's own frame
+        sd, _ = polygon_distance(Q.reshape(-1, 2), poly)
         viol_o[:, o] = np.sum(sd.reshape(M, R, N) < problem.obstacle_clearance[None, :, o], axis=0)
     pairs = [(i, j) for i in range(R) for j in range(i + 1, R)]
     viol_p = np.zeros((len(pairs), N))

@@ -100,6 +100,10 @@ class CcilqPlanner(RecedingPlanner):
         self._nominal = None
         self._rank = None
 
+    @property
+    def cold(self) -> bool:
+        return self._warm is None or self._nominal is None
+
     def on_stuck(self, plan: Plan) -> None:
         """The reactive mode leads: the next solve starts from its plan, cold (the game's own last
         solution did not make progress)."""
@@ -154,9 +158,10 @@ class CcilqPlanner(RecedingPlanner):
         R, N, dt = len(scen.robots), s.horizon, s.dt
         lim = scen.limits
         radii = scen.radii
-        cold = self._warm is None or self._nominal is None
+        cold = self.cold
         budget = Budget(t_start, s.cold_time_limit if cold else s.time_limit, s.deterministic)
         stats: dict[str, float] = {"cold": 1.0 if cold else 0.0}
+        self.begin_replan(t)
         stuck = self.observe_progress(t, x0)
         # --- nominal ---------------------------------------------------------------------------
         warm = self._warm
@@ -221,7 +226,8 @@ class CcilqPlanner(RecedingPlanner):
             omega_max=lim.omega_max,
             pos_lo=pos_lo,
             pos_hi=pos_hi,
-            obstacles=tuple(scen.obstacles),
+            obstacles=self.world_t.polygons,
+            obstacle_velocities=self.world_t.velocities if self.world_t.moving else None,
             obstacle_clearance=clear.obstacle_hard,
             obstacle_soft=clear.obstacle_soft,
             pair_distance=clear.pair_hard,

@@ -89,14 +89,14 @@ def _worker(conn: Any) -> None:
             continue
         _, seq, t, poses, until, _adopt = newest
         left = until - time.monotonic() - _IPC_MARGIN_S
-        if left < 0.005:
+        cold = isinstance(planner, RecedingPlanner) and planner.cold
+        if left < 0.005 and not cold:
             conn.send(("late", seq, None))
             continue
         if isinstance(planner, RecedingPlanner) and base is not None:
-            over = {"time_limit": min(base.time_limit, left)}
-            if hasattr(base, "cold_time_limit"):
-                over["cold_time_limit"] = min(base.cold_time_limit, left)
-            planner.settings = dataclasses.replace(base, **over)
+            # a warm replan gets what is left of the deadline; a cold CCILQ solve keeps its own budget
+            # (its late answer is dropped, but it warm-starts the replans that follow)
+            planner.settings = dataclasses.replace(base, time_limit=min(base.time_limit, left))
         try:
             res = planner.plan(t, poses)
             conn.send(("result", seq, _plain(res)))

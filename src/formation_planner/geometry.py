@@ -193,6 +193,13 @@ class ConvexPolygon:
             verts[f] = np.linalg.solve(A, np.array([off[g], off[f]]))
         return ConvexPolygon(vertices=verts, normals=self.normals.copy(), offsets=off)
 
+    def translated(self, d: ArrayLike) -> ConvexPolygon:
+        """The polygon moved by ``d`` (2,), m."""
+        dv = np.asarray(d, dtype=float).reshape(2)
+        return ConvexPolygon(
+            vertices=self.vertices + dv, normals=self.normals.copy(), offsets=self.offsets + self.normals @ dv
+        )
+
     def support(self, directions: ArrayLike) -> FloatArray:
         """Support function ``max over the polygon of d . p`` for unit directions (K, 2): shape (K,)."""
         d = np.atleast_2d(np.asarray(directions, dtype=float))

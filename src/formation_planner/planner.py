@@ -33,6 +33,7 @@ from .plan import Plan, PlanResult, PlanStatus
 from .receding import Budget, RecedingPlanner, plan_duration_hint, poses_array, stuck_robots
 from .scenario import Formation, Scenario
 from .settings import MilpSettings, PlannerKind
+from .world import World
 
 __all__ = ["MilpPlanner", "Planner", "make_planner", "plan_duration_hint", "poses_array", "stuck_robots"]
 
@@ -105,10 +106,17 @@ class MilpPlanner(RecedingPlanner):
         super().__init__(scenario, self.settings, 0.0, self.settings.bevel_angle)
         s = self.settings
         self._sep = regular_polygon_normals(s.separation_faces)
-        # Each obstacle's constraint faces: its own plus corner bevels, with the raw support values.
-        self._obs_normals = [o.bevel_normals(s.bevel_angle) for o in scenario.obstacles]
-        self._obs_support = [o.support(n) for o, n in zip(scenario.obstacles, self._obs_normals, strict=True)]
         self.last_problem: MilpProblem | None = None  # for diagnostics
+        self.on_world()
+
+    def on_world(self) -> None:
+        # Each obstacle's constraint faces: its own plus corner bevels, with the support values where
+        # the obstacles are at the current replan's time.
+        self._obs_normals = [o.bevel_normals(self.settings.bevel_angle) for o in self.world.polygons]
+        self._support_at(self.world_t)
+
+    def _support_at(self, world: World) -> None:
+        self._obs_support = [o.support(n) for o, n in zip(world.polygons, self._obs_normals, strict=True)]
 
     def _face_distance(self, points: FloatArray, o: int) -> FloatArray:
         """The MILP's measure of clearance from obstacle ``o``: the largest face distance over its own
@@ -128,6 +136,9 @@ class MilpPlanner(RecedingPlanner):
         lim = scen.limits
         budget = Budget(t_start, s.time_limit, s.deterministic)
         stats: dict[str, float] = {}
+        self.begin_replan(t)
+        if self.world.moving:
+            self._support_at(self.world_t)
         stuck = self.observe_progress(t, x0)
         # --- nominal trajectory --------------------------------------------------------------------
         ref = self.reference(x0[:, :2], dt, N, s.ref_speed_fraction * lim.v_max)
@@ -158,12 +169,18 @@ class MilpPlanner(RecedingPlanner):
                 t, x0, clear, "no progress: the reactive mode leads", t_start, stats, stuck=True
             )
         targets = self.goal_targets(nom_x[:, 1:, :2])
-        obs = scen.obstacles
-        n_obs = len(obs)
+        world = self.world_t
+        n_obs = len(world)
         F_max = max((len(n) for n in self._obs_normals), default=1)
         offsets = np.full((R, n_obs, N, F_max), np.nan)
         for o, sup in enumerate(self._obs_support):
-            offsets[:, o, :, : len(sup)] = sup[None, None, :] + clear.obstacle_soft[:, o, :, None]
+            # a moving obstacle: each face's support over the segment's time (the larger end: the
+            # polygon swept over the segment stays behind it)
+            drift = self._obs_normals[o] @ world.velocities[o]  # (F,) m/s along each face normal
+            swept = np.maximum(np.outer(dt * np.arange(N), drift), np.outer(dt * np.arange(1, N + 1), drift))
+            offsets[:, o, :, : len(sup)] = (
+                sup[None, None, :] + swept[None] + clear.obstacle_soft[:, o, :, None]
+            )
         soft = clear.obstacle_soft - clear.obstacle_hard
         ar = scen.arena
         infl = scen.radii + s.safety_margin

@@ -68,7 +68,9 @@ class ReactiveProblem:
     goals : ndarray, shape (R, 2)
     radii : ndarray, shape (R,)
     obstacles : tuple of ConvexPolygon
-        Raw obstacles.
+        Raw obstacles, where they are at the plan's start.
+    obstacle_velocities : ndarray, shape (P, 2), optional
+        Their constant velocities, m/s (default: static).
     arena : Arena
     obstacle_clearance : ndarray, shape (R, P)
         Smallest allowed distance between robot r's centre and obstacle p along any segment, m.
@@ -91,6 +93,7 @@ class ReactiveProblem:
     goals: FloatArray
     radii: FloatArray
     obstacles: tuple[ConvexPolygon, ...]
+    obstacle_velocities: FloatArray | None
     arena: Arena
     obstacle_clearance: FloatArray
     wall_clearance: FloatArray
@@ -174,6 +177,8 @@ def segment_clearance_bound(
     B: FloatArray,
     polygons: PolygonSet,
     cols: IntArray | None = None,
+    shift_a: FloatArray | None = None,
+    shift_b: FloatArray | None = None,
 ) -> FloatArray:
     """A lower bound on the signed distance to each convex polygon along segments ``A``-``B`` (n, 2).
 
@@ -181,10 +186,13 @@ def segment_clearance_bound(
     ends; the bound is the lowest point of the larger of the two tangents (exact when the distance is
     monotone along the segment, within ``|B - A|^2 / (8 r)`` near a corner of radius ``r`` otherwise).
     ``sd_a`` (n, P) and ``grad_a`` (n, P, 2) are the distances and gradients at ``A`` (of the polygons
-    ``cols`` only, when given). Returns (n, P).
+    ``cols`` only, when given). A polygon that moves by ``shift_a`` at ``A``'s time and ``shift_b`` at
+    ``B``'s (each (P, 2)) is judged in its own frame, where the relative motion is linear. Returns (n, P).
     """
-    sd_b, grad_b = polygons.distance(B, cols)
-    d = (B - A)[:, None, :]
+    sd_b, grad_b = polygons.distance(B, cols, shift_b)
+    d = np.repeat((B - A)[:, None, :], sd_b.shape[1], axis=1)
+    if shift_a is not None and shift_b is not None:
+        d = d - (shift_b - shift_a)[None, :, :]
     g0 = np.sum(grad_a * d, axis=2)
     g1 = np.sum(grad_b * d, axis=2)
     low = np.minimum(sd_a, sd_b)
@@ -225,6 +233,7 @@ def solve_reactive(problem: ReactiveProblem, settings: ReactiveSettings) -> Reac
     lo = np.array([pb.arena.x_min, pb.arena.y_min])
     hi = np.array([pb.arena.x_max, pb.arena.y_max])
     pset = PolygonSet([o.vertices for o in pb.obstacles])
+    vel = None if pb.obstacle_velocities is None else np.asarray(pb.obstacle_velocities, dtype=float)
     states = np.empty((R, N + 1, 3))
     inputs = np.zeros((R, N, 2))
     stopped = np.zeros((R, N), dtype=bool)
@@ -240,7 +249,8 @@ def solve_reactive(problem: ReactiveProblem, settings: ReactiveSettings) -> Reac
         to_c = carrots - P
         dist_c = np.linalg.norm(to_c, axis=1)
         bearing = np.arctan2(to_c[:, 1], to_c[:, 0])
-        sd_now = pset.distance(P)
+        shifts = None if vel is None else (k * dt * vel, (k + 1) * dt * vel)  # obstacles at both ends
+        sd_now = pset.distance(P, None, None if shifts is None else shifts[0])
         # 1. where to go: the carrot, turned right while a robot is in the way (keep right)
         blocked = _route_blocked(x, carrots, pb.pair_distance, s.block_reach) & (left > s.arrive)
         if k == 0:
@@ -251,7 +261,8 @@ def solve_reactive(problem: ReactiveProblem, settings: ReactiveSettings) -> Reac
         D = heads.shape[1]
         A = np.repeat(P[:, None, :], D, axis=1).reshape(-1, 2)
         Bq = A + probe_len * np.stack([np.cos(heads), np.sin(heads)], axis=2).reshape(-1, 2)
-        okp = _safe_static(A, Bq, sd_now, pset, pb, lo, hi, x, np.repeat(np.arange(R), D))[0].reshape(R, D)
+        okp = _safe_static(A, Bq, sd_now, pset, pb, lo, hi, x, np.repeat(np.arange(R), D), shifts=shifts)[0]
+        okp = okp.reshape(R, D)
         aimpt = P + dist_c[:, None] * np.stack([np.cos(target), np.sin(target)], axis=1)
         score = np.linalg.norm(Bq.reshape(R, D, 2) - aimpt[:, None, :], axis=2)
         score = np.where(okp, score, np.inf)
@@ -275,7 +286,7 @@ def solve_reactive(problem: ReactiveProblem, settings: ReactiveSettings) -> Reac
         ends = step(np.repeat(x[:, None, :], C, axis=1), U, dt)  # (R, C, 3)
         A = np.repeat(P[:, None, :], C, axis=1).reshape(-1, 2)
         Be = ends[:, :, :2].reshape(-1, 2)
-        ok, gap = _safe_static(A, Be, sd_now, pset, pb, lo, hi, x, np.repeat(np.arange(R), C), pairs=True)
+        ok, gap = _safe_static(A, Be, sd_now, pset, pb, lo, hi, x, np.repeat(np.arange(R), C), shifts=shifts)
         ok = ok.reshape(R, C)
         cost = ((Vc - v_des[:, None]) / max(pb.v_max - pb.v_min, 1e-9)) ** 2
         cost += s.turn_cost * ((Wc - w_des[:, None]) / pb.omega_max) ** 2
@@ -342,6 +353,7 @@ def _safe_static(
     x: FloatArray,
     robot: IntArray,
     pairs: bool = True,
+    shifts: tuple[FloatArray, FloatArray] | None = None,
 ) -> tuple[NDArray[np.bool_], FloatArray]:
     """Whether segments ``A``-``B`` (n, 2) of robots ``robot`` (n,) keep their obstacle and wall
     clearances, and (with ``pairs``) their pair distances from every other robot where it is now
@@ -351,11 +363,15 @@ def _safe_static(
     ok = np.ones(len(A), dtype=bool)
     if pset.n:
         sd, g = sd_now
-        # only obstacles that a segment this long could bring within its clearance
+        # only obstacles that a segment this long (and their own motion) could bring within clearance
         reach = float(np.max(np.linalg.norm(B - A, axis=1), initial=0.0))
+        if shifts is not None:
+            reach = reach + np.linalg.norm(shifts[1] - shifts[0], axis=1)[None, :]
         near = np.flatnonzero(np.any(sd - pb.obstacle_clearance < reach + 1e-6, axis=0))
         if len(near):
-            bound = segment_clearance_bound(sd[robot][:, near], g[robot][:, near], A, B, pset, near)
+            sa = None if shifts is None else shifts[0][near]
+            sb = None if shifts is None else shifts[1][near]
+            bound = segment_clearance_bound(sd[robot][:, near], g[robot][:, near], A, B, pset, near, sa, sb)
             ok &= np.all(bound >= pb.obstacle_clearance[robot][:, near] - 1e-9, axis=1)
     ok &= np.minimum(B - lo, hi - B).min(axis=1) >= pb.wall_clearance[robot] - 1e-9
     R = len(x)

@@ -50,6 +50,7 @@ from .reactive import ReactiveProblem, ReactiveResult, solve_reactive
 from .safety import Violation, check_plan
 from .scenario import Formation, Scenario
 from .settings import PlannerKind, RecedingSettings
+from .world import World
 
 FloatArray = NDArray[np.float64]
 Measure = Callable[[FloatArray], FloatArray]
@@ -260,6 +261,8 @@ class RecedingPlanner:
         # time set, s)
         self.detours: dict[int, tuple[FloatArray, int, float]] = {}
         self._paths_cache: tuple[tuple[bytes, bytes], list[FloatArray]] | None = None
+        self.world: World = scenario.world_at(0.0)
+        self.world_t: World = self.world  # the world at the current replan's time
         #: Compute the reactive plan when the solver has no verified answer (False in a deadline
         #: worker, whose caller has its own: the answer is then a hold, INFEASIBLE, at once).
         self.recover_locally = True
@@ -267,6 +270,11 @@ class RecedingPlanner:
     @property
     def dt(self) -> float:
         return self.settings.dt
+
+    @property
+    def cold(self) -> bool:
+        """Whether the next solve starts without a warm start (planners that have one say so)."""
+        return False
 
     @property
     def midpoint(self) -> bool:
@@ -282,6 +290,26 @@ class RecedingPlanner:
         for r, (q, _, _) in self.detours.items():
             g[r] = q
         return g
+
+    def set_world(self, world: World) -> None:
+        """The obstacles from now on (used from the next replan): moved, added, removed, or moving."""
+        self.world = world
+        self.world_t = world
+        self._routers.clear()
+        self._paths_cache = None
+        self.on_world()
+
+    def on_world(self) -> None:
+        """Hook: the obstacles changed (subclasses recompute what they derive from them)."""
+
+    def begin_replan(self, t: float) -> None:
+        """Move the world to the replan's time ``t`` (guidance is rebuilt when something moves)."""
+        if self.world.moving or self.world_t.t_ref != t:
+            moved = self.world.at(t)
+            if self.world.moving:
+                self._routers.clear()
+                self._paths_cache = None
+            self.world_t = moved
 
     def set_goals(self, goals: Mapping[str, Sequence[float]], formation: Formation | None = None) -> None:
         self.scenario = self.scenario.with_goals(goals, formation)
@@ -301,7 +329,7 @@ class RecedingPlanner:
         key = round(radius + self.margin + 0.005, 6)
         r = self._routers.get(key)
         if r is None:
-            r = Router(self.scenario.obstacles, self.scenario.arena, key, self.bevel_angle)
+            r = Router(self.world_t.polygons, self.scenario.arena, key, self.bevel_angle)
             self._routers[key] = r
         return r
 
@@ -420,7 +448,8 @@ class RecedingPlanner:
         """
         s, scen = self.settings, self.scenario
         times = np.asarray(times, dtype=float)
-        R, P, N = len(x0), len(scen.obstacles), len(times)
+        world = self.world_t
+        R, P, N = len(x0), len(world), len(times)
         radii = scen.radii
         tol = s.recovery_tolerance
         _, soft_m = self.margin_profile(times)
@@ -428,11 +457,13 @@ class RecedingPlanner:
         ob_hard = np.zeros((R, P, N))
         ob_soft = np.zeros((R, P, N))
         clear_slack = np.zeros(R)
-        for o, poly in enumerate(scen.obstacles):
+        grow = s.prediction_margin_rate * np.maximum(times, 0.0)  # (N,): prediction error of a mover
+        for o, poly in enumerate(world.polygons):
             now = obstacle_measure(p, o) if obstacle_measure is not None else signed_distance(p, poly)
             hard = hard_clearance(now, radii, s.hard_margin, tol)  # (R,)
-            ob_hard[:, o] = hard[:, None]
-            ob_soft[:, o] = radii[:, None] + soft_m[None, :]
+            extra = grow if world.moving_mask[o] else np.zeros(N)
+            ob_hard[:, o] = hard[:, None] + np.where(hard[:, None] >= radii[:, None], extra[None, :], 0.0)
+            ob_soft[:, o] = radii[:, None] + soft_m[None, :] + extra[None, :]
             clear_slack = np.maximum(clear_slack, radii - hard)
         ar = scen.arena
         wall_now = np.minimum(p - [ar.x_min, ar.y_min], [ar.x_max, ar.y_max] - p).min(axis=1)
@@ -507,8 +538,9 @@ class RecedingPlanner:
         tol = s.recovery_tolerance
         radii = scen.radii
         p = x0[:, :2]
-        P = len(scen.obstacles)
-        sd = np.stack([signed_distance(p, o) for o in scen.obstacles], axis=1) if P else np.zeros((R, 0))
+        world = self.world_t
+        P = len(world)
+        sd = np.stack([signed_distance(p, o) for o in world.polygons], axis=1) if P else np.zeros((R, 0))
         oc = hard_clearance(sd, radii[:, None], s.hard_margin, tol) if P else np.zeros((R, 0))
         ar = scen.arena
         wall = np.minimum(p - [ar.x_min, ar.y_min], [ar.x_max, ar.y_max] - p).min(axis=1)
@@ -526,7 +558,8 @@ class RecedingPlanner:
             paths=tuple(self.paths(p)),
             goals=self.goals,
             radii=radii,
-            obstacles=scen.obstacles,
+            obstacles=world.polygons,
+            obstacle_velocities=world.velocities if world.moving else None,
             arena=ar,
             obstacle_clearance=np.asarray(oc),
             wall_clearance=np.asarray(wc),
@@ -610,7 +643,7 @@ class RecedingPlanner:
         Q = Q[np.linalg.norm(Q - p[j], axis=1) <= s.give_way_radius]
         room = rad + self.settings.safety_margin + 0.01
         ok = np.array([scen.arena.contains(q, room) for q in Q], dtype=bool)
-        for o in scen.obstacles:
+        for o in self.world_t.polygons:
             ok &= signed_distance(Q, o) >= room
         ok &= np.array([_polyline_distance(q, path) >= clear_of for q in Q], dtype=bool)
         others = np.delete(p, j, axis=0)
@@ -627,7 +660,7 @@ class RecedingPlanner:
         keep = min(clear_of, float(np.linalg.norm(p[j] - p[i])) - 0.01)
         size = max(keep - clearance, 0.01) / np.cos(np.pi / 8)
         octagon = ConvexPolygon.from_vertices(p[i] + size * np.stack([c, a], axis=1))
-        router = Router((*scen.obstacles, octagon), scen.arena, clearance, self.bevel_angle)
+        router = Router((*self.world_t.polygons, octagon), scen.arena, clearance, self.bevel_angle)
         dist = router.geodesic(Q, p[j])
         k = int(np.argmin(dist))
         return np.asarray(Q[k]) if np.isfinite(dist[k]) else None
@@ -703,6 +736,7 @@ class RecedingPlanner:
         """What :meth:`recover` gives from ``poses`` at ``t`` without any solve: the reactive plan, else
         the previous plan trimmed, else a hold (verified on raw geometry)."""
         t0 = time.perf_counter() if t_start is None else t_start
+        self.begin_replan(t)
         x0 = poses_array(self.scenario, poses).copy()
         if self.last_plan is not None and self.last_plan.ids == self.scenario.ids:
             self.wrap_headings(x0, self.last_plan.sample(t)[:, 2])

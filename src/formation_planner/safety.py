@@ -88,6 +88,8 @@ def check_plan(
     tol: float = 1e-6,
     clearance_slack: FloatArray | None = None,
     separation_slack: FloatArray | None = None,
+    obstacle_velocities: FloatArray | None = None,
+    obstacle_time: float | None = None,
 ) -> list[Violation]:
     """All violations of ``plan`` against raw geometry (empty list: safe between and at samples).
 
@@ -108,6 +110,10 @@ def check_plan(
         starts too close (pose noise) cannot fix that at once, only must not make it worse.
     separation_slack : ndarray, shape (R, R, N), optional
         Allowed shortfall of separation per pair and segment, m.
+    obstacle_velocities : ndarray, shape (P, 2), optional
+        Constant velocities of the obstacles, m/s; ``obstacles`` are then where they are at
+        ``obstacle_time`` (s, default the plan's start). Each segment is checked in the obstacle's own
+        frame, where the relative motion is linear between samples: exact, like the static case.
     """
     P = plan.states[:, :, :2]
     R, N1, _ = P.shape
@@ -120,8 +126,16 @@ def check_plan(
     ridx = np.repeat(np.arange(R), N1 - 1)
     kidx = np.tile(np.arange(N1 - 1), R)
     allow = rad[ridx] - tol - cs.reshape(-1)
-    for poly in obstacles:
-        d = segments_polygon_distance(A, B, poly)
+    vel = None if obstacle_velocities is None else np.asarray(obstacle_velocities, dtype=float).reshape(-1, 2)
+    tau = plan.times - (plan.t0 if obstacle_time is None else obstacle_time)  # (N+1,)
+    for o, poly in enumerate(obstacles):
+        if vel is not None and np.any(vel[o] != 0.0):
+            shift = tau[:, None] * vel[o][None, :]  # (N+1, 2): the obstacle's motion
+            Ao = (P[:, :-1] - shift[None, :-1]).reshape(-1, 2)
+            Bo = (P[:, 1:] - shift[None, 1:]).reshape(-1, 2)
+            d = segments_polygon_distance(Ao, Bo, poly)
+        else:
+            d = segments_polygon_distance(A, B, poly)
         bad = np.flatnonzero(d < allow)
         for s in bad[:5]:
             out.append(Violation("obstacle", (int(ridx[s]),), int(kidx[s]), float(rad[ridx[s]] - d[s])))
@@ -166,6 +180,8 @@ def trajectory_figures(
     arena: Arena,
     d_min: float,
     tol: float = 1e-3,
+    obstacle_velocities: FloatArray | None = None,
+    obstacle_intervals: Sequence[tuple[float, float]] | None = None,
 ) -> TrajectoryFigures:
     """Figures for trajectories sampled on a common time base.
 
@@ -173,22 +189,31 @@ def trajectory_figures(
     ----------
     times : ndarray, shape (T,)
     positions : ndarray, shape (R, T, 2)
+    obstacle_velocities : ndarray, shape (P, 2), optional
+        Constant velocities of the obstacles, m/s (``obstacles`` are where they are at time 0).
+    obstacle_intervals : sequence of (appears, disappears), optional
+        When each obstacle exists, s: samples outside do not count.
     """
     P = np.asarray(positions, dtype=float)
     R, T, _ = P.shape
     rad = np.asarray(radii, dtype=float)
     min_clear = np.inf
     obs_coll = 0
+    tt = np.asarray(times, dtype=float)
+    vel = None if obstacle_velocities is None else np.asarray(obstacle_velocities, dtype=float).reshape(-1, 2)
     for r in range(R):
-        A, B = P[r, :-1], P[r, 1:]
-        for poly in obstacles:
-            d = (
-                segments_polygon_distance(A, B, poly) - rad[r]
-                if T > 1
-                else signed_distance(P[r], poly) - rad[r]
-            )
-            min_clear = min(min_clear, float(d.min()))
-            obs_coll += int(np.sum(d < -tol))
+        for o, poly in enumerate(obstacles):
+            Q = P[r] if vel is None else P[r] - tt[:, None] * vel[o][None, :]  # the obstacle's frame
+            if T > 1:
+                d = segments_polygon_distance(Q[:-1], Q[1:], poly) - rad[r]
+                if obstacle_intervals is not None:
+                    a, b = obstacle_intervals[o]
+                    d = d[(tt[1:] > a) & (tt[:-1] < b)]
+            else:
+                d = signed_distance(Q, poly) - rad[r]
+            if d.size:
+                min_clear = min(min_clear, float(d.min()))
+                obs_coll += int(np.sum(d < -tol))
     lo = np.array([arena.x_min, arena.y_min])
     hi = np.array([arena.x_max, arena.y_max])
     inside = np.minimum(P - lo, hi - P).min(axis=2) - rad[:, None]

@@ -21,6 +21,8 @@ YAML keys (units: metres, radians, seconds)::
     obstacles:
       - {vertices: [[1.0, -0.4], [2.0, -0.4], [2.0, 0.6], [1.0, 0.6]]}
       - {L: [[1, 0], [0, 1], [0, -1], [-1, 0]], b: [2, 0.6, 0.4, -1]}   # interior {p : L p <= b}
+      - {vertices: [...], velocity: [0.0, 0.2], appears: 5.0}   # moves at 0.2 m/s; there from t = 5 s
+      - {disc: {centre: [0.5, 1.2], radius: 0.25}, velocity: [0.0, -0.3]}   # a person walking
     formation: {leader: jetbot1, offsets: {jetbot2: [0.0, -0.55]}}   # world-frame r_lf
     # or  formation: {leader: jetbot1, shape: triangle, spacing: 0.55, heading: 3.1416, centre: [-2.7, 0.2]}
     weights: {goal: 0.35, smooth: 0.45, ref: 0.1, leader: 0.1}
@@ -48,6 +50,7 @@ from .exceptions import GeometryError, ScenarioError
 from .geometry import ConvexPolygon, signed_distance
 from .settings import PlannerSettings, SimSettings
 from .shapes import FormationShape, assign_slots, formation_slots
+from .world import ObstacleMotion, World, disc_polygon
 
 FloatArray = NDArray[np.float64]
 
@@ -165,6 +168,23 @@ class Scenario:
     planner: PlannerSettings = field(default_factory=PlannerSettings)
     sim: SimSettings = field(default_factory=SimSettings)
     description: str = ""
+    obstacle_motion: tuple[ObstacleMotion, ...] = ()  # empty: every obstacle static, always there
+    obstacle_names: tuple[str, ...] = ()
+
+    @property
+    def dynamic(self) -> bool:
+        """Whether some obstacle moves, appears or disappears."""
+        return bool(self.obstacle_motion)
+
+    def motion(self, k: int) -> ObstacleMotion:
+        return self.obstacle_motion[k] if self.obstacle_motion else ObstacleMotion()
+
+    def world_at(self, t: float) -> World:
+        """The obstacles that exist at ``t`` (the scenario's clock, s), where they are then."""
+        keep = [k for k in range(len(self.obstacles)) if self.motion(k).exists(t)]
+        vel = np.array([self.motion(k).velocity for k in keep], dtype=float).reshape(-1, 2)
+        names = tuple(self.obstacle_names[k] if self.obstacle_names else f"obstacle {k}" for k in keep)
+        return World(tuple(self.obstacles[k] for k in keep), vel, 0.0, names).at(t)
 
     @property
     def ids(self) -> tuple[str, ...]:
@@ -263,11 +283,31 @@ def _parse_arena(d: Any) -> Arena:
     return Arena(x[0], x[1], y[0], y[1])
 
 
+def _parse_motion(d: Mapping[str, Any], where: str) -> ObstacleMotion:
+    vel = as_vector(d["velocity"], f"{where}.velocity", 2) if "velocity" in d else (0.0, 0.0)
+    appears = as_float(d.get("appears", 0.0), f"{where}.appears", ge=0.0)
+    gone = d.get("disappears")
+    disappears = math.inf if gone is None else as_float(gone, f"{where}.disappears", gt=appears)
+    if not all(math.isfinite(v) for v in vel):
+        raise ScenarioError(f"{where}.velocity must be finite m/s, got {list(vel)}")
+    return ObstacleMotion((float(vel[0]), float(vel[1])), appears, disappears)
+
+
 def _parse_obstacle(d: Any, where: str) -> ConvexPolygon:
     if not isinstance(d, Mapping):
         raise ScenarioError(f"{where} must be a mapping with 'vertices' or 'L' and 'b', got {d!r}")
-    check_keys(d, {"vertices", "L", "b", "name"}, where)
+    check_keys(d, {"vertices", "L", "b", "disc", "name", "velocity", "appears", "disappears"}, where)
     try:
+        if "disc" in d:
+            if "vertices" in d or "L" in d or "b" in d:
+                raise ScenarioError(f"{where}: give one of 'vertices', 'L' and 'b', or 'disc'")
+            disc = d["disc"]
+            if not isinstance(disc, Mapping):
+                raise ScenarioError(f"{where}.disc must be a mapping {{centre, radius}}, got {disc!r}")
+            check_keys(disc, {"centre", "center", "radius"}, f"{where}.disc")
+            c = as_vector(disc.get("centre", disc.get("center")), f"{where}.disc.centre", 2)
+            r = as_float(disc.get("radius"), f"{where}.disc.radius", gt=0.0)
+            return disc_polygon(c, r)
         if "vertices" in d:
             if "L" in d or "b" in d:
                 raise ScenarioError(f"{where}: give either 'vertices' or 'L' and 'b', not both")
@@ -448,6 +488,10 @@ def scenario_from_dict(data: Mapping[str, Any], default_name: str = "scenario") 
     if not isinstance(raw_obs, list):
         raise ScenarioError(f"obstacles must be a list, got {raw_obs!r}")
     obstacles = tuple(_parse_obstacle(o, f"obstacles[{i}]") for i, o in enumerate(raw_obs))
+    motion = tuple(_parse_motion(o, f"obstacles[{i}]") for i, o in enumerate(raw_obs))
+    if all(m == ObstacleMotion() for m in motion):
+        motion = ()
+    names = tuple(str(o.get("name", f"obstacle {i}")) for i, o in enumerate(raw_obs))
     radii = sorted((r["radius"] for r in robots), reverse=True)
     d_min_default = 2.0 * radii[0] * 1.25
     d_min = as_float(data.get("d_min", d_min_default), "d_min", gt=0.0)
@@ -477,6 +521,8 @@ def scenario_from_dict(data: Mapping[str, Any], default_name: str = "scenario") 
         planner=planner,
         sim=sim,
         description=description,
+        obstacle_motion=motion,
+        obstacle_names=names,
     )
     for i, rob in enumerate(robot_objs):
         _check_point(scen, rob.start[:2], rob.radius, f"robots[{i}].start")
@@ -497,6 +543,8 @@ def point_problem(scen: Scenario, p: Sequence[float], radius: float) -> str | No
             f"x [{a.x_min}, {a.x_max}], y [{a.y_min}, {a.y_max}]"
         )
     for k, poly in enumerate(scen.obstacles):
+        if scen.dynamic and (scen.motion(k).moving or not scen.motion(k).exists(0.0)):
+            continue  # a moving obstacle, or one that appears later, may cross any point (planners cope)
         sd = float(signed_distance(np.array([p[:2]]), poly)[0])
         if sd < radius:
             return (

@@ -140,6 +140,9 @@ class RecedingSettings:
     stuck_hold : float
         After a stuck verdict the reactive mode leads for this long (its plan is the nominal and, if
         the optimiser does not improve on its progress, the plan), with the priorities rotated, s.
+    prediction_margin_rate : float
+        A moving obstacle is predicted at constant velocity; the clearance kept from it grows by this
+        much per second of prediction (its velocity estimate is not exact), m/s.
     """
 
     dt: float = _f(0.1, gt=0.0, le=2.0)
@@ -159,6 +162,7 @@ class RecedingSettings:
     progress_window: float = _f(4.0, gt=0.0)
     progress_min: float = _f(0.05, gt=0.0)
     stuck_hold: float = _f(3.0, ge=0.0)
+    prediction_margin_rate: float = _f(0.03, ge=0.0, le=1.0)
 
     def validate(self, where: str) -> None:
         if self.hard_margin > self.safety_margin:

@@ -32,6 +32,7 @@ from jetbot_driver.controller import TrackingGains, VelocityLimits, reference_at
 from .dynamics import integrate_exact
 from .plan import Plan, PlanStatus
 from .planner import Planner, make_planner, plan_duration_hint
+from .receding import RecedingPlanner
 from .safety import TrajectoryFigures, trajectory_figures
 from .scenario import Scenario
 from .settings import PlannerKind, SimSettings
@@ -129,13 +130,16 @@ class _Progress:
             sys.stderr.write("\n")
 
 
-def barrier_world(scenario: Scenario) -> BarrierWorld:
-    """The safety filter's view of a scenario: its obstacles (CCW vertices), arena and ``d_min``."""
+def barrier_world(scenario: Scenario, t: float = 0.0) -> BarrierWorld:
+    """The safety filter's view of a scenario at time ``t``: the obstacles there then (CCW vertices)
+    with their velocities, the arena and ``d_min``."""
     a = scenario.arena
+    w = scenario.world_at(t)
     return BarrierWorld(
-        tuple(ccw(o.vertices) for o in scenario.obstacles),
+        tuple(ccw(o.vertices) for o in w.polygons),
         (a.x_min, a.x_max, a.y_min, a.y_max),
         scenario.d_min,
+        w.velocities if w.moving else None,
     )
 
 
@@ -196,7 +200,11 @@ def simulate(
         if s.pose_noise > 0:
             measured[:, :2] += rng.normal(0.0, s.pose_noise, (R, 2))
             measured[:, 2] += rng.normal(0.0, s.pose_noise / 0.1, R)
+        if scenario.dynamic:
+            world = barrier_world(scenario, t)
         if i % steps_per_replan == 0:
+            if scenario.dynamic and isinstance(pl, RecedingPlanner):
+                pl.set_world(scenario.world_at(t))  # what the camera and the obstacle topic would say
             res = pl.plan(t, measured)
             plan = res.plan
             rec = ReplanRecord(t, res.solve_time_s * 1e3, res.status, res.message, res.plan, dict(res.stats))
@@ -234,9 +242,7 @@ def simulate(
     bar.close()
     T = np.array(times)
     X = np.stack(samples, axis=1)
-    fig = trajectory_figures(
-        T, X[:, :, :2], scenario.radii, scenario.obstacles, scenario.arena, scenario.d_min
-    )
+    fig = run_figures(scenario, T, X)
     return SimResult(
         scenario=scenario,
         planner=pl.kind,
@@ -250,6 +256,24 @@ def simulate(
         wall_s=time.perf_counter() - wall0,
         barrier_steps=barrier_steps,
         steps=i + 1,
+    )
+
+
+def run_figures(scenario: Scenario, times: FloatArray, states: FloatArray) -> TrajectoryFigures:
+    """Safety figures of a run's states (R, T, 3), against the obstacles where each is at every
+    instant (moving ones move, those that appear count from then)."""
+    motion = [scenario.motion(k) for k in range(len(scenario.obstacles))]
+    return trajectory_figures(
+        times,
+        states[:, :, :2],
+        scenario.radii,
+        scenario.obstacles,
+        scenario.arena,
+        scenario.d_min,
+        obstacle_velocities=np.array([m.velocity for m in motion]).reshape(-1, 2)
+        if scenario.dynamic
+        else None,
+        obstacle_intervals=[(m.appears, m.disappears) for m in motion] if scenario.dynamic else None,
     )
 
 
@@ -314,6 +338,14 @@ def report_dict(res: SimResult) -> dict[str, Any]:
         },
         "robots": robots,
         "obstacles": [np.round(o.vertices, 6).tolist() for o in scen.obstacles],
+        "obstacle_motion": [
+            {
+                "velocity": list(scen.motion(k).velocity),
+                "appears": scen.motion(k).appears,
+                "disappears": scen.motion(k).disappears if math.isfinite(scen.motion(k).disappears) else None,
+            }
+            for k in range(len(scen.obstacles))
+        ],
         "replans": [
             {"t": round(r.t, 4), "solve_ms": round(r.solve_ms, 3), "status": r.status.value}
             for r in res.replans

@@ -280,13 +280,20 @@ class PolygonSet:
         self._nx, self._ny = self.normals[None, :, :, 0], self.normals[None, :, :, 1]
         self._pad = np.where(face, 0.0, -np.inf)[None]
 
-    def distance(self, points: ArrayLike, cols: ArrayLike | None = None) -> tuple[FloatArray, FloatArray]:
+    def distance(
+        self, points: ArrayLike, cols: ArrayLike | None = None, shift: ArrayLike | None = None
+    ) -> tuple[FloatArray, FloatArray]:
         """Signed distances (n, P) and unit gradients (n, P, 2) of points (n, 2) to every polygon (or
-        to the polygons ``cols`` only: (n, len(cols)))."""
+        to the polygons ``cols`` only: (n, len(cols))), each polygon moved by ``shift`` (P or len(cols),
+        2) when given."""
         Pt = np.asarray(points, dtype=float).reshape(-1, 2)
         n = len(Pt)
         c = slice(None) if cols is None else np.asarray(cols, dtype=np.int64)
         vx, vy, ex, ey = self._vx[:, c], self._vy[:, c], self._ex[:, c], self._ey[:, c]
+        if shift is not None:
+            sh = np.asarray(shift, dtype=float).reshape(-1, 2)
+            vx = vx + sh[None, :, 0, None]
+            vy = vy + sh[None, :, 1, None]
         nx, ny = self._nx[:, c], self._ny[:, c]
         m = vx.shape[1]
         if m == 0:

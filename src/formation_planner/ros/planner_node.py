@@ -76,6 +76,7 @@ from formation_msgs_py.convert import (
 from formation_msgs_py.qos import profile
 from formation_msgs_py.runtime import declare_settings
 
+from ..deadline import DeadlinePlanner
 from ..planner import Planner, make_planner
 from ..scenario import Scenario, load_scenario
 from .goal_state import GoalStateError, goal_state_path, load_goal_state, save_goal_state
@@ -86,16 +87,24 @@ PROG = "formation-planner"
 
 
 def configured_scenario(settings: PlannerNodeSettings) -> Scenario:
-    """The scenario file of ``settings`` with the MILP overrides applied."""
+    """The scenario file of ``settings`` with the overrides applied to the planner that runs."""
     scen = load_scenario(resolve_config_path(settings.scenario_file, "scenario_file"))
-    milp = scen.planner.milp
+    kind = scen.planner.kind.value if settings.planner == "scenario" else settings.planner
+    block = getattr(scen.planner, kind)
+    over: dict[str, float] = {}
     if settings.safety_margin_m >= 0:
-        milp = dataclasses.replace(milp, safety_margin=settings.safety_margin_m)
+        over["safety_margin"] = settings.safety_margin_m
+        over["hard_margin"] = min(block.hard_margin, settings.safety_margin_m)
     if settings.time_limit_s > 0:
-        milp = dataclasses.replace(milp, time_limit=settings.time_limit_s)
-    if milp is not scen.planner.milp:
-        milp.validate("planner.milp (ROS parameter overrides)")
-        scen = dataclasses.replace(scen, planner=dataclasses.replace(scen.planner, milp=milp))
+        over["time_limit"] = settings.time_limit_s
+        if hasattr(block, "improve_time_limit"):
+            over["improve_time_limit"] = min(block.improve_time_limit, settings.time_limit_s)
+        if hasattr(block, "cold_time_limit"):
+            over["cold_time_limit"] = max(block.cold_time_limit, settings.time_limit_s)
+    if over:
+        block = dataclasses.replace(block, **over)
+        block.validate(f"planner.{kind} (ROS parameter overrides)")
+        scen = dataclasses.replace(scen, planner=dataclasses.replace(scen.planner, **{kind: block}))
     return scen
 
 
@@ -125,7 +134,12 @@ class PlannerNode(Node):
         self.settings: PlannerNodeSettings = declare_settings(self, PlannerNodeSettings, "formation_planner")
         s = self.settings
         scen = configured_scenario(s)
-        self.planner: Planner = make_planner(scen, None if s.planner == "scenario" else s.planner)
+        kind = None if s.planner == "scenario" else s.planner
+        self.planner: Planner = (
+            DeadlinePlanner(scen, kind, deadline=s.deadline_s)
+            if s.deadline_s > 0
+            else make_planner(scen, kind)
+        )
         self.scenario = scen
         kind_settings = getattr(scen.planner, self.planner.kind.value, scen.planner.milp)
         horizon = int(getattr(kind_settings, "horizon", scen.planner.milp.horizon))
@@ -368,6 +382,9 @@ class PlannerNode(Node):
             self._closing = True
         if self._worker.is_alive():
             self._worker.join(timeout=5.0)
+        close = getattr(self.planner, "close", None)
+        if callable(close):
+            close()  # the solver process
 
     def destroy_node(self) -> None:
         self.on_shutdown()

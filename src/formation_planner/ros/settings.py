@@ -63,9 +63,15 @@ class PlannerNodeSettings:
     use_scenario_goals : bool
         Start with the scenario file's goals in force (default: wait for a goal on ``/formation/goal``).
     safety_margin_m : float
-        MILP ``safety_margin`` override, m (negative: the scenario's).
+        ``safety_margin`` override of the planner that runs, m (negative: the scenario's).
     time_limit_s : float
-        MILP ``time_limit`` override per replan, s (zero or negative: the scenario's).
+        ``time_limit`` override per replan of the planner that runs, s (zero or negative: the
+        scenario's).
+    deadline_s : float
+        Hard deadline of a replan, s: the optimiser runs in a worker process and, when its answer is not
+        there by then, the reactive mode's plan (computed meanwhile in the node) goes out instead
+        (:mod:`formation_planner.deadline`; the status counts ``deadline_miss``). Zero: solve in the
+        node's replan thread, bounded by the solver's own ``time_limit`` only.
     goal_state_file : str
         Where the last accepted goal is kept, so that a restarted planner resumes it: ``auto``
         (``$XDG_STATE_HOME/formation-stack/planner_goal_domain<ROS_DOMAIN_ID>.json``, by default under
@@ -97,6 +103,7 @@ class PlannerNodeSettings:
     use_scenario_goals: bool = False
     safety_margin_m: float = -1.0
     time_limit_s: float = 0.0
+    deadline_s: float = field(default=0.08, metadata={"ge": 0.0, "le": 10.0})
     goal_state_file: str = "auto"
     restore_goal: bool = True
     restore_goal_max_age_s: float = field(default=600.0, metadata={"gt": 0.0})

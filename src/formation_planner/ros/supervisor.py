@@ -174,6 +174,7 @@ class Supervisor:
         self.replan_info: dict[str, Any] | None = None
         self.solve_ms: deque[float] = deque(maxlen=SOLVE_WINDOW)
         self.replan_statuses: deque[PlanStatus] = deque(maxlen=SOLVE_WINDOW)
+        self.deadline_misses: deque[bool] = deque(maxlen=SOLVE_WINDOW)
         self.estop = False
         self.estop_since: float | None = None
         self.monitor = TrackingMonitor(self.ids, settings.uncontrolled)
@@ -419,6 +420,7 @@ class Supervisor:
         ms = 1e3 * result.solve_time_s
         self.solve_ms.append(ms)
         self.replan_statuses.append(result.status)
+        self.deadline_misses.append(bool(result.stats.get("deadline_miss", 0.0)))
         self.replan_info = {
             "seq": self.replans,
             "t0": result.plan.t0,
@@ -457,7 +459,16 @@ class Supervisor:
             goal_errors_m=self.goal_errors(),
             estop=self.estop,
             uncontrolled={rid: t.to_dict() for rid, t in self.tracking.items() if t.uncontrolled},
+            outcomes=self.outcomes(),
         )
+
+    def outcomes(self) -> dict[str, int]:
+        """Counts of each replan status over the recent window, and of deadline misses."""
+        out: dict[str, int] = {}
+        for st in self.replan_statuses:
+            out[st.value] = out.get(st.value, 0) + 1
+        out["deadline_miss"] = sum(self.deadline_misses)
+        return out
 
     def diagnostics(self, name: str, now: float) -> DiagnosticReport:
         """The planner's ``/diagnostics`` report (:func:`formation_planner.ros.health.planner_report`)."""
