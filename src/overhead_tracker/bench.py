@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ._validate import write_text
 from .baseline import floor_homography, homography_robot_positions
 from .calibration import solve_camera_pose
 from .detection import MarkerDetector
@@ -394,6 +395,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.sequences < 1 or args.frames < 1:
             raise TrackerError("--sequences and --frames must be >= 1")
+        if args.json and not Path(args.json).resolve().parent.is_dir():
+            raise TrackerError(f"cannot write {args.json}: directory {Path(args.json).parent} does not exist")
         inputs = load_inputs(args.camera, args.arena, args.robots, None, args.settings)
         truth = load_inputs(args.camera, args.arena, args.robots, args.true_pose, args.settings)
         t0 = time.perf_counter()
@@ -404,7 +407,11 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     print(format_table(result))
     if args.json:
-        Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+        try:
+            write_text(args.json, json.dumps(result, indent=2) + "\n")
+        except TrackerError as ex:
+            print(f"{PROG}: error: {ex}", file=sys.stderr)
+            return 2
         print(f"wrote {args.json}")
     return 0
 

@@ -49,7 +49,7 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-from ._validate import as_int, as_vector, check_keys, load_yaml
+from ._validate import as_int, as_vector, check_keys, load_yaml, write_text
 from .camera import CameraModel, CameraPose, intersect_rays_with_plane
 from .config import ArenaConfig
 from .detection import MarkerDetection
@@ -311,14 +311,21 @@ def calibration_to_mapping(camera: CameraModel, result: CalibrationResult) -> di
 
 
 def save_calibration(path: str | Path, camera: CameraModel, result: CalibrationResult) -> None:
-    """Write ``CAL.yaml`` (format in the module docstring)."""
+    """Write ``CAL.yaml`` (format in the module docstring).
+
+    Raises
+    ------
+    OutputError
+        If the file cannot be written.
+    """
     header = (
         "# Camera pose over the floor, world -> camera: X_c = R X_w + t (OpenCV solvePnP convention).\n"
         "# rvec: Rodrigues vector of R (rad); tvec: t (m). Written by overhead-calibrate.\n"
     )
-    Path(path).write_text(
+    write_text(
+        path,
         header
-        + yaml.safe_dump(calibration_to_mapping(camera, result), sort_keys=False, default_flow_style=None)
+        + yaml.safe_dump(calibration_to_mapping(camera, result), sort_keys=False, default_flow_style=None),
     )
 
 

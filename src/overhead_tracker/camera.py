@@ -27,6 +27,10 @@ Entry points
 ------------
 :func:`load_camera`, :func:`camera_from_mapping`
     Read and validate the calibration YAML into a :class:`CameraModel`.
+:func:`camera_from_camera_info`
+    The same from the fields of a ``sensor_msgs/CameraInfo`` (what a ROS camera driver publishes).
+:func:`save_camera`, :func:`camera_yaml`
+    Write a :class:`CameraModel` as the calibration YAML.
 :class:`CameraModel`
     ``project`` (world points to distorted pixels), ``undistort`` (pixels to normalised coordinates),
     ``check_image`` (frame size against the calibration), ``scaled`` (a camera at another resolution).
@@ -39,16 +43,17 @@ Entry points
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import cv2
 import numpy as np
+import yaml
 from numpy.typing import ArrayLike, NDArray
 
-from ._validate import as_int, as_mapping, as_str, check_keys, load_yaml
+from ._validate import as_int, as_mapping, as_str, check_keys, load_yaml, write_text
 from .exceptions import ConfigError, GeometryError, ImageSizeError
 
 #: Distortion models the tracker accepts, and the coefficient counts OpenCV accepts for each.
@@ -281,6 +286,113 @@ def camera_from_mapping(data: Mapping[str, Any], where: str = "camera.yaml") -> 
 def load_camera(path: str | Path) -> CameraModel:
     """Read and validate a ROS camera-calibration YAML file."""
     return camera_from_mapping(load_yaml(path), str(path))
+
+
+def camera_from_camera_info(
+    width: int,
+    height: int,
+    distortion_model: str,
+    d: Sequence[float],
+    k: Sequence[float],
+    name: str = "camera_info",
+    where: str = "camera_info",
+    binning: tuple[int, int] = (0, 0),
+    roi: tuple[int, int, int, int] = (0, 0, 0, 0),
+) -> CameraModel:
+    """Intrinsics from the fields of a ``sensor_msgs/CameraInfo``.
+
+    Parameters
+    ----------
+    width, height : int
+        ``width``, ``height`` of the message, px.
+    distortion_model : str
+        ``plumb_bob`` or ``rational_polynomial`` (empty with an empty ``d``: no distortion).
+    d : sequence of float
+        Distortion coefficients (empty: none).
+    k : sequence of 9 floats
+        Row-major camera matrix.
+    name : str
+        Camera name (the message's ``header.frame_id``).
+    where : str
+        Names the message in errors (``camera_info on /camera/camera_info``).
+    binning : (binning_x, binning_y)
+        Only 0 or 1 (no binning) is supported.
+    roi : (x_offset, y_offset, height, width)
+        Only the full image (all zero, or the whole frame) is supported.
+
+    Raises
+    ------
+    ConfigError
+        An uncalibrated camera (``k`` all zero, as drivers without a calibration publish), binning or a
+        region of interest, or anything :func:`camera_from_mapping` rejects.
+    """
+    kk = [float(x) for x in k]
+    if len(kk) != 9:
+        raise ConfigError(f"{where}: K must hold 9 numbers, got {len(kk)}")
+    if all(x == 0.0 for x in kk):
+        raise ConfigError(
+            f"{where}: K is all zero, i.e. the camera driver has no calibration; calibrate the camera "
+            "(overhead-calibrate-intrinsics) and give the driver its file, or set camera_file"
+        )
+    if max(binning) > 1:
+        raise ConfigError(
+            f"{where}: binning {binning[0]}x{binning[1]} is not supported (use full resolution)"
+        )
+    x0, y0, rh, rw = roi
+    if (rh or rw or x0 or y0) and (x0, y0, rh, rw) != (0, 0, height, width):
+        raise ConfigError(f"{where}: a region of interest {roi} is not supported (use the full image)")
+    dd = [float(x) for x in d]
+    model = distortion_model or "plumb_bob"
+    if not dd and model in ("plumb_bob", "rational_polynomial"):
+        dd = [0.0] * (5 if model == "plumb_bob" else 8)
+    mapping = {
+        "image_width": int(width),
+        "image_height": int(height),
+        "camera_name": name or "camera_info",
+        "camera_matrix": {"rows": 3, "cols": 3, "data": kk},
+        "distortion_model": model,
+        "distortion_coefficients": {"rows": 1, "cols": len(dd), "data": dd},
+    }
+    return camera_from_mapping(mapping, where)
+
+
+def camera_yaml(camera: CameraModel, header: str = "", projection_matrix: ArrayLike | None = None) -> str:
+    """The ROS camera-calibration YAML of ``camera``.
+
+    Parameters
+    ----------
+    camera : CameraModel
+    header : str
+        Comment lines put first (each is prefixed with ``# `` unless it already starts with ``#``).
+    projection_matrix : array_like, shape (3, 3) or (3, 4), optional
+        ``P`` of the rectified image (default: ``[K | 0]``); ROS's calibrator writes
+        ``cv2.getOptimalNewCameraMatrix(K, D, size, alpha=0)``.
+    """
+    m = camera.to_mapping()
+    if projection_matrix is not None:
+        p = np.asarray(projection_matrix, dtype=np.float64)
+        if p.shape == (3, 3):
+            p = np.hstack([p, np.zeros((3, 1))])
+        if p.shape != (3, 4):
+            raise ConfigError(f"projection_matrix must be 3x3 or 3x4, got shape {p.shape}")
+        m["projection_matrix"] = {"rows": 3, "cols": 4, "data": [float(x) for x in p.ravel()]}
+    lines = [ln if ln.startswith("#") else f"# {ln}" for ln in header.splitlines()]
+    body = yaml.safe_dump(m, sort_keys=False, default_flow_style=None, width=200)
+    return "\n".join(lines) + ("\n" if lines else "") + body
+
+
+def save_camera(
+    path: str | Path, camera: CameraModel, header: str = "", projection_matrix: ArrayLike | None = None
+) -> None:
+    """Write ``camera`` as a ROS camera-calibration YAML file (see :func:`camera_yaml`).
+
+    Raises
+    ------
+    ConfigError
+        If the file cannot be written (the message names it and the reason).
+    """
+    text = camera_yaml(camera, header, projection_matrix)
+    write_text(path, text)
 
 
 def rotation_looking_down(

@@ -16,10 +16,14 @@ Entry points
     An image cannot be read or decoded, or has an unsupported encoding.
 :class:`CalibrationError`, :class:`NotEnoughFloorMarkersError`
     The camera pose over the floor cannot be solved from the floor markers seen.
+:class:`IntrinsicsError`
+    An intrinsic calibration from ChArUco views is refused (too few views, poor coverage, high RMS).
 :class:`GeometryError`
     A viewing ray does not meet the requested plane in front of the camera.
 :class:`CameraError`
     A live camera source cannot be opened.
+:class:`OutputError`
+    An output file (calibration, overlay, poses, board image) cannot be written.
 """
 
 from __future__ import annotations
@@ -49,9 +53,17 @@ class NotEnoughFloorMarkersError(CalibrationError):
     """Fewer floor markers were seen than the calibration needs (see ``CalibrationSettings``)."""
 
 
+class IntrinsicsError(CalibrationError):
+    """An intrinsic calibration cannot be made or is refused; the message gives the reason."""
+
+
 class GeometryError(TrackerError, ValueError):
     """A viewing ray is parallel to, or points away from, the plane it should meet."""
 
 
 class CameraError(TrackerError, RuntimeError):
     """A live camera source cannot be opened or configured."""
+
+
+class OutputError(TrackerError, OSError):
+    """An output file cannot be written; the message names it and the reason."""

@@ -2,7 +2,16 @@
 
 Every field is a ROS parameter of the node with the same name (``--ros-args -p source:=folder`` or a
 ``--params-file``); the node declares them from this class, so names, types, defaults and
-descriptions live here only. Empty file parameters take the shipped files in ``config/tracker``.
+descriptions live here only.
+
+No silent defaults for a real camera: ``source`` must be given; the shipped synthetic camera
+(``camera_synthetic.yaml``) is used only with ``source:=synthetic``. Every real source (``device``,
+``video``, ``folder``, ``topic``) needs the camera's intrinsics, ``camera_file`` (a ROS camera
+calibration YAML, e.g. from ``overhead-calibrate-intrinsics``) or ``camera_info_topic``
+(``sensor_msgs/CameraInfo``, as ROS camera drivers publish), and the camera pose: ``calibration_file``
+(``CAL.yaml`` from ``overhead-calibrate``) or an ``arena_file`` with the arena's measured floor
+markers (the shipped ``arena.yaml`` describes the synthetic arena; it is taken for the dictionary and
+floor ids only with a ``calibration_file``). :meth:`LiveConfig.validate` names the missing parameter.
 
 Entry points
 ------------
@@ -44,7 +53,8 @@ class LiveConfig:
     """ROS parameters of ``overhead-tracker`` (live mode). Units are in the names and descriptions."""
 
     source: str = field(
-        default="synthetic", metadata=_d("frame source: synthetic, device, video, folder, topic")
+        default="",
+        metadata=_d("frame source (required): synthetic, device, video, folder, topic"),
     )
     device: str = field(default="0", metadata=_d("V4L2 device index or path (source=device)"))
     video_path: str = field(default="", metadata=_d("video file (source=video)"))
@@ -54,14 +64,31 @@ class LiveConfig:
     )
     rate_hz: float = field(
         default=30.0,
-        metadata=_d("frame rate of folder/video playback and of the synthetic camera, Hz (0: free)"),
+        metadata=_d(
+            "frame rate of folder/video playback and of the synthetic camera, Hz (0: every frame, as fast "
+            "as processed); a device runs at its own rate"
+        ),
     )
     loop: bool = field(default=False, metadata=_d("restart a folder or video file at its end"))
     camera_file: str = field(
-        default="", metadata=_d("ROS camera calibration YAML (empty: camera_synthetic.yaml)")
+        default="",
+        metadata=_d(
+            "ROS camera calibration YAML (intrinsics); required by every real source unless "
+            "camera_info_topic is set; empty with source=synthetic: camera_synthetic.yaml"
+        ),
+    )
+    camera_info_topic: str = field(
+        default="",
+        metadata=_d(
+            "sensor_msgs/CameraInfo topic giving the intrinsics instead of camera_file (real sources)"
+        ),
     )
     arena_file: str = field(
-        default="", metadata=_d("arena.yaml (empty: the shipped config/tracker/arena.yaml)")
+        default="",
+        metadata=_d(
+            "arena.yaml (dictionary, floor markers); required by a real source without calibration_file; "
+            "empty: the shipped config/tracker/arena.yaml"
+        ),
     )
     robots_file: str = field(
         default="", metadata=_d("robots.yaml (empty: the shipped config/tracker/robots.yaml)")
@@ -83,6 +110,24 @@ class LiveConfig:
     heartbeat_period_s: float = field(default=1.0, metadata=_d("status period while no frame arrives, s"))
     reconnect_initial_s: float = field(default=0.5, metadata=_d("first reopen delay of a failed camera, s"))
     reconnect_max_s: float = field(default=8.0, metadata=_d("longest reopen delay of a failed camera, s"))
+    use_driver_timestamps: bool = field(
+        default=True,
+        metadata=_d("device: stamp frames with the V4L2 buffer timestamp (CAP_PROP_POS_MSEC) when usable"),
+    )
+    capture_latency_s: float = field(
+        default=0.0,
+        metadata=_d(
+            "device/video/folder: time from exposure to the frame being read, subtracted from the read "
+            "time when there is no usable driver timestamp, s (measure it: film a clock)"
+        ),
+    )
+    diagnostics_period_s: float = field(default=1.0, metadata=_d("period of /diagnostics, s"))
+    stale_after_s: float = field(
+        default=2.0, metadata=_d("no frame processed for this long: diagnostics level STALE, s")
+    )
+    max_latency_ms: float = field(
+        default=250.0, metadata=_d("frame-to-publish latency (p95) above this: diagnostics level WARN, ms")
+    )
     synthetic_camera_pose_file: str = field(
         default="",
         metadata=_d("true camera pose of the synthetic camera (empty: calibration_synthetic.yaml)"),
@@ -119,8 +164,13 @@ class LiveConfig:
     )
 
     def validate(self) -> None:
-        """Raise :class:`ConfigError` naming the parameter and the value for anything out of range."""
+        """Raise :class:`ConfigError` naming the parameter (and the value) for anything bad or missing."""
         kinds = [k.value for k in SourceKind]
+        if not self.source:
+            raise ConfigError(
+                f"parameter source is not set; use one of {kinds} (synthetic renders the simulator's "
+                "ground truth; the others read a real camera and need its camera_file)"
+            )
         if self.source not in kinds:
             raise ConfigError(f"parameter source must be one of {kinds}, got {self.source!r}")
         for name in (
@@ -131,6 +181,7 @@ class LiveConfig:
             "synthetic_noise_dn",
             "synthetic_offset_jitter_dn",
             "synthetic_settle_s",
+            "capture_latency_s",
         ):
             v = getattr(self, name)
             if not v >= 0:
@@ -141,6 +192,9 @@ class LiveConfig:
             "reconnect_initial_s",
             "reconnect_max_s",
             "ground_truth_timeout_s",
+            "diagnostics_period_s",
+            "stale_after_s",
+            "max_latency_ms",
         ):
             v = getattr(self, name)
             if not v > 0:
@@ -159,6 +213,42 @@ class LiveConfig:
         req = needs.get(self.kind)
         if req and not getattr(self, req):
             raise ConfigError(f"parameter {req} must be set for source={self.source}")
+        self._check_real_camera_inputs()
+
+    def _check_real_camera_inputs(self) -> None:
+        src = f"source={self.source}"
+        if self.kind is SourceKind.SYNTHETIC:
+            if self.camera_info_topic:
+                raise ConfigError(
+                    "parameter camera_info_topic is for real sources; the synthetic camera renders "
+                    "through camera_file"
+                )
+            return
+        if not self.camera_file and not self.camera_info_topic:
+            raise ConfigError(
+                f"parameter camera_file must be set for {src}: the camera's intrinsics, a ROS camera "
+                "calibration YAML (overhead-calibrate-intrinsics writes one); or set camera_info_topic to "
+                "take them from a sensor_msgs/CameraInfo topic. The synthetic camera's file is used only "
+                "with source=synthetic"
+            )
+        if self.camera_file and self.camera_info_topic:
+            raise ConfigError(
+                f"parameters camera_file ({self.camera_file!r}) and camera_info_topic "
+                f"({self.camera_info_topic!r}) are both set; give the intrinsics one way"
+            )
+        if not self.calibration_file and not self.arena_file:
+            raise ConfigError(
+                f"parameter arena_file must be set for {src} without a calibration_file: the camera pose "
+                "is solved from the arena's measured floor markers (the shipped arena.yaml describes the "
+                "synthetic arena); or set calibration_file (CAL.yaml written by overhead-calibrate)"
+            )
+
+    @property
+    def intrinsics_source(self) -> str:
+        """Where the intrinsics come from: ``synthetic``, ``file`` or ``camera_info``."""
+        if self.kind is SourceKind.SYNTHETIC:
+            return "synthetic"
+        return "camera_info" if self.camera_info_topic else "file"
 
     @property
     def kind(self) -> SourceKind:

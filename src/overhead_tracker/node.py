@@ -8,18 +8,29 @@ topic                              type                        direction
 ``<id>/pose``                      geometry_msgs/PoseStamped   published for robots seen in a frame,
                                                                frame ``world``, stamped at capture
 ``tracker/status``                 std_msgs/String (JSON)      published every frame + heartbeat
+``/diagnostics``                   diagnostic_msgs/            1 Hz: level, message, frame rate,
+                                   DiagnosticArray             latency, robots missing, intrinsics
 ``tracker/image``                  sensor_msgs/Image (bgr8)    published if ``publish_image``
 ``<id>/ground_truth``              geometry_msgs/PoseStamped   subscribed (``source=synthetic``)
 ``image_topic`` parameter          sensor_msgs/Image           subscribed (``source=topic``)
+``camera_info_topic`` parameter    sensor_msgs/CameraInfo      subscribed if set: the intrinsics
 =================================  ==========================  ======================================
 
 Publishers use the QoS of ``names`` (poses best effort, status reliable + transient local, image best
-effort); subscriptions use the same settings with VOLATILE durability, which matches any publisher.
+effort, diagnostics reliable); subscriptions use the same settings with VOLATILE durability, which
+matches any publisher. ``/diagnostics`` is absolute (one topic for the whole lab, as in ROS); its status
+is named by the node's fully qualified name, with the camera as ``hardware_id``.
+
+Intrinsics: ``camera_file``, or the latest ``sensor_msgs/CameraInfo`` on ``camera_info_topic`` (frames
+that come before the first one are reported and not tracked; a changed one rebuilds the tracker), or,
+only with ``source:=synthetic``, the synthetic camera's file. The status's ``intrinsics`` says which.
 
 Threads: detection runs in its own thread (:meth:`TrackerNode._run`), which reads the source,
-tracks and publishes; subscription callbacks only hand data over (newest wins), and the heartbeat
-timer has its own callback group, so neither ever waits for a detection. A robot that is not seen in
-a frame gets no pose for that frame (never a stale one) and is listed as missing in the status.
+tracks and publishes; a device (and a folder or video played at a rate) is read by a
+:class:`~overhead_tracker.sources.FrameGrabber` thread that keeps the newest frame only; subscription
+callbacks only hand data over (newest wins), and the heartbeat and diagnostics timers have their own
+callback group, so none of them ever waits for a detection. A robot that is not seen in a frame gets
+no pose for that frame (never a stale one) and is listed as missing in the status.
 
 Entry points
 ------------
@@ -39,35 +50,41 @@ import time
 from typing import Any
 
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.callback_groups import MutuallyExclusiveCallbackGroup, ReentrantCallbackGroup
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from sensor_msgs.msg import Image
+from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import String
 
 from formation_msgs_py import names
+from formation_msgs_py.convert import diagnostics_to_msg
 from formation_msgs_py.qos import profile
 
 from .calibration import load_camera_pose
+from .camera import CameraModel, camera_from_camera_info, load_camera
 from .exceptions import ConfigError, ImageError, TrackerError
-from .inputs import Inputs, load_inputs
+from .inputs import Inputs, Layout, load_layout, require_floor_markers, with_camera
 from .live_config import LiveConfig, SourceKind, required_file, resolve_file
 from .overlay import draw_tracking
 from .render import SceneRenderer
 from .rosimage import image_from_fields, image_to_fields
 from .settings import ImageEffects
 from .sources import (
+    CaptureTiming,
     Frame,
+    FrameGrabber,
     FrameSource,
     ImageFolderSource,
     LatestFrameSlot,
     ReconnectSettings,
+    StampSource,
     SyntheticCamera,
     VideoCaptureSource,
 )
-from .status import RateMeter, RollingStats, frame_status, heartbeat_status
+from .status import RateMeter, RollingStats, frame_status, heartbeat_status, tracker_report
 from .tracker import Tracker
 
 #: Node name (the namespace comes from the constructor or ``-r __ns:=...``).
@@ -108,23 +125,35 @@ class TrackerNode(Node):
         self.config = self._read_parameters()
         cfg = self.config
         kind = cfg.kind
-        synthetic = kind is SourceKind.SYNTHETIC
-        self.inputs: Inputs = load_inputs(
-            required_file(cfg.camera_file, "camera_synthetic.yaml", "camera_file"),
+        self.layout: Layout = load_layout(
             required_file(cfg.arena_file, "arena.yaml", "arena_file"),
             resolve_file(cfg.robots_file, "robots.yaml", "robots_file"),
-            resolve_file(cfg.calibration_file, None, "calibration_file"),
             resolve_file(cfg.settings_file, None, "settings_file"),
             cfg.robots,
         )
-        inp = self.inputs
-        s = inp.settings
-        self.robot_ids = inp.robots.ids
-        self.tracker = Tracker(
-            inp.camera, inp.arena, inp.robots, inp.camera_pose, None, s.detector, s.calibration, s.tracker
-        )
-        self._sizes = {r.robot_id: r.marker_size_m for r in inp.robots.robots}
-        self._heights = {r.robot_id: r.marker_height_m for r in inp.robots.robots}
+        self._calibration_path = resolve_file(cfg.calibration_file, None, "calibration_file")
+        if self._calibration_path is None:
+            require_floor_markers(
+                self.layout.arena,
+                self.layout.settings.calibration,
+                f"arena_file {cfg.arena_file or 'arena.yaml'}",
+            )
+        self.robot_ids = self.layout.robots.ids
+        self._sizes = {r.robot_id: r.marker_size_m for r in self.layout.robots.robots}
+        self._heights = {r.robot_id: r.marker_height_m for r in self.layout.robots.robots}
+        self._intr_lock = threading.Lock()
+        self._pending_camera: CameraModel | str | None = None  # from a CameraInfo callback
+        self._camera_info_count = 0
+        self.inputs: Inputs | None = None
+        self.tracker: Tracker | None = None
+        self.intrinsics: dict[str, Any] = {"source": cfg.intrinsics_source}
+        if cfg.camera_info_topic:
+            self._camera_info_name = self.resolve_topic_name(cfg.camera_info_topic)
+            self.intrinsics.update({"topic": self._camera_info_name, "received": 0, "camera_name": None})
+        else:
+            camera_path = required_file(cfg.camera_file, "camera_synthetic.yaml", "camera_file")
+            self.intrinsics.update({"file": str(camera_path)})
+            self._use_camera(load_camera(camera_path))
 
         self._cb_io = ReentrantCallbackGroup()
         self._cb_timer = MutuallyExclusiveCallbackGroup()
@@ -137,13 +166,25 @@ class TrackerNode(Node):
         self._status_pub = self.create_publisher(
             String, names.relative(names.TRACKER_STATUS_TOPIC), profile(names.STATUS_QOS)
         )
+        self._diag_pub = self.create_publisher(
+            DiagnosticArray, names.DIAGNOSTICS_TOPIC, profile(names.DIAGNOSTICS_QOS)
+        )
         self._image_pub = (
             self.create_publisher(Image, names.relative(names.TRACKER_IMAGE_TOPIC), profile(names.IMAGE_QOS))
             if cfg.publish_image
             else None
         )
+        if cfg.camera_info_topic:
+            self._camera_info_sub = self.create_subscription(
+                CameraInfo,
+                cfg.camera_info_topic,
+                self._on_camera_info,
+                profile(names.subscription_qos(names.IMAGE_QOS)),  # best effort: matches any driver
+                callback_group=self._cb_io,
+            )
 
         self.source: FrameSource = self._make_source(kind)
+        self.hardware_id = self._hardware_id(kind)
         self._rate = RateMeter()
         self._latency = RollingStats()
         self._processing = RollingStats()
@@ -153,16 +194,61 @@ class TrackerNode(Node):
         self._floor_errors: tuple[Any, int] | None = None  # (PoseErrors, frame count when measured)
         self._frames = 0
         self._status_lock = threading.Lock()
+        self._last_status: dict[str, Any] = {}
         self._stop = threading.Event()
         self._heartbeat = self.create_timer(cfg.heartbeat_period_s / 2.0, self._on_heartbeat, self._cb_timer)
+        self._diag_timer = self.create_timer(cfg.diagnostics_period_s, self._on_diagnostics, self._cb_timer)
         self._worker = threading.Thread(target=self._run, name="overhead_tracker_detection", daemon=True)
         self._worker.start()
+        cam = self.inputs.camera if self.inputs is not None else None
         self.get_logger().info(
-            f"tracking {list(self.robot_ids)} from source={cfg.source} "
-            f"(camera {inp.camera.name} {inp.camera.width_px}x{inp.camera.height_px}, camera pose: "
-            f"{'fixed' if inp.camera_pose is not None else 'solved from floor markers'}"
-            f"{', synthetic' if synthetic else ''})"
+            f"tracking {list(self.robot_ids)} from source={cfg.source} ({self.hardware_id}); intrinsics: "
+            + (
+                f"{cfg.intrinsics_source} {self.intrinsics.get('file')} "
+                f"({cam.name} {cam.width_px}x{cam.height_px})"
+                if cam is not None
+                else f"sensor_msgs/CameraInfo on {self.intrinsics.get('topic')} (waiting)"
+            )
+            + f"; camera pose: {self._calibration_path or 'solved from the floor markers'}"
         )
+
+    def _use_camera(self, camera: CameraModel) -> None:
+        """Build the inputs and the tracker for ``camera`` (the camera pose file is checked against it)."""
+        inp = with_camera(self.layout, camera, self._calibration_path)
+        s = inp.settings
+        self.tracker = Tracker(
+            inp.camera, inp.arena, inp.robots, inp.camera_pose, None, s.detector, s.calibration, s.tracker
+        )
+        self.inputs = inp
+        self._set_intrinsics(
+            camera_name=camera.name, image_size=[camera.width_px, camera.height_px], error=None
+        )
+
+    def _set_intrinsics(self, **values: Any) -> None:
+        """Update the intrinsics' status fields (``None`` removes one)."""
+        with self._intr_lock:
+            for k, v in values.items():
+                if v is None:
+                    self.intrinsics.pop(k, None)
+                else:
+                    self.intrinsics[k] = v
+
+    def _intrinsics_status(self) -> dict[str, Any]:
+        with self._intr_lock:
+            return dict(self.intrinsics)
+
+    def _hardware_id(self, kind: SourceKind) -> str:
+        cfg = self.config
+        if kind is SourceKind.DEVICE:
+            return f"/dev/video{cfg.device}" if cfg.device.isdigit() else cfg.device
+        if kind is SourceKind.VIDEO:
+            return cfg.video_path
+        if kind is SourceKind.FOLDER:
+            return cfg.image_glob
+        if kind is SourceKind.TOPIC:
+            return self.resolve_topic_name(cfg.image_topic)
+        assert self.inputs is not None
+        return f"synthetic:{self.inputs.camera.name}"
 
     # -- setup ----------------------------------------------------------------------------------------
 
@@ -192,9 +278,12 @@ class TrackerNode(Node):
 
     def _make_source(self, kind: SourceKind) -> FrameSource:
         cfg = self.config
-        inp = self.inputs
+        poll = cfg.source_poll_s
         if kind is SourceKind.FOLDER:
-            return ImageFolderSource(cfg.image_glob, cfg.rate_hz, cfg.loop, self._clock_ns)
+            folder = ImageFolderSource(
+                cfg.image_glob, cfg.rate_hz, cfg.loop, self._clock_ns, cfg.capture_latency_s
+            )
+            return FrameGrabber(folder, poll) if cfg.rate_hz > 0 else folder
         if kind in (SourceKind.DEVICE, SourceKind.VIDEO):
             target: int | str = cfg.video_path if kind is SourceKind.VIDEO else cfg.device
             if isinstance(target, str) and target.isdigit():
@@ -202,7 +291,11 @@ class TrackerNode(Node):
             reconnect = ReconnectSettings(
                 cfg.reconnect_initial_s, 2.0, max(cfg.reconnect_max_s, cfg.reconnect_initial_s)
             )
-            return VideoCaptureSource(target, cfg.rate_hz, cfg.loop, reconnect, self._clock_ns)
+            timing = CaptureTiming(cfg.use_driver_timestamps, cfg.capture_latency_s)
+            # a device runs at its own rate (pacing its reads would let its driver queue old frames)
+            rate = cfg.rate_hz if kind is SourceKind.VIDEO else 0.0
+            cap = VideoCaptureSource(target, rate, cfg.loop, reconnect, self._clock_ns, timing=timing)
+            return FrameGrabber(cap, poll) if kind is SourceKind.DEVICE or rate > 0 else cap
         if kind is SourceKind.TOPIC:
             slot = LatestFrameSlot()
             self._slot = slot
@@ -215,6 +308,8 @@ class TrackerNode(Node):
             )
             return slot
         # Synthetic camera: render the simulator's ground truth through the same camera model.
+        inp = self.inputs
+        assert inp is not None
         true_pose_file = required_file(
             cfg.synthetic_camera_pose_file, "calibration_synthetic.yaml", "synthetic_camera_pose_file"
         )
@@ -262,13 +357,66 @@ class TrackerNode(Node):
 
     def _on_image(self, msg: Image) -> None:
         stamp = int(msg.header.stamp.sec) * 1_000_000_000 + int(msg.header.stamp.nanosec)
+        src = StampSource.HEADER
         if stamp == 0:
-            stamp = self._clock_ns()
+            stamp, src = self._clock_ns(), StampSource.READ_TIME
+        name = f"{msg.header.frame_id}@{stamp}"
         try:
             img = image_from_fields(msg.encoding, msg.height, msg.width, msg.step, msg.data)
-            self._slot.put(Frame(img, stamp, f"{msg.header.frame_id}@{stamp}"))
+            self._slot.put(Frame(img, stamp, name, stamp_source=src))
         except ImageError as ex:
-            self._slot.put(Frame(None, stamp, f"{msg.header.frame_id}@{stamp}", str(ex)))
+            self._slot.put(Frame(None, stamp, name, str(ex), stamp_source=src))
+
+    def _on_camera_info(self, msg: CameraInfo) -> None:
+        """Convert the intrinsics; the detection thread takes them up before its next frame."""
+        roi = msg.roi
+        try:
+            cam: CameraModel | str = camera_from_camera_info(
+                int(msg.width),
+                int(msg.height),
+                str(msg.distortion_model),
+                list(msg.d),
+                list(msg.k),
+                name=str(msg.header.frame_id) or "camera_info",
+                where=f"camera_info on {self._camera_info_name}",
+                binning=(int(msg.binning_x), int(msg.binning_y)),
+                roi=(int(roi.x_offset), int(roi.y_offset), int(roi.height), int(roi.width)),
+            )
+        except TrackerError as ex:
+            cam = str(ex)
+        with self._intr_lock:
+            self._camera_info_count += 1
+            self._pending_camera = cam
+
+    def _take_camera_info(self) -> None:
+        """In the detection thread: use a new CameraInfo (rebuilding the tracker if it changed)."""
+        with self._intr_lock:
+            pending, self._pending_camera = self._pending_camera, None
+            self.intrinsics["received"] = self._camera_info_count
+            old_error = self.intrinsics.get("error")
+        if pending is None:
+            return
+        if isinstance(pending, str):
+            if old_error != pending:
+                self.get_logger().error(pending)
+            self._set_intrinsics(error=pending)
+            self.tracker, self.inputs = None, None
+            return
+        if self.inputs is not None and self.inputs.camera == pending:
+            return
+        try:
+            self._use_camera(pending)
+        except TrackerError as ex:  # e.g. the camera pose file is for another image size
+            msg = f"{self.intrinsics.get('topic')}: {ex}"
+            if old_error != msg:
+                self.get_logger().error(msg)
+            self._set_intrinsics(error=msg)
+            self.tracker, self.inputs = None, None
+            return
+        self.get_logger().info(
+            f"intrinsics from {self.intrinsics.get('topic')}: {pending.name} {pending.width_px}x"
+            f"{pending.height_px}, fx {pending.matrix[0]:.2f} fy {pending.matrix[4]:.2f} px"
+        )
 
     def _on_heartbeat(self) -> None:
         now = time.monotonic()
@@ -276,15 +424,47 @@ class TrackerNode(Node):
             if now - self._last_status_s < self.config.heartbeat_period_s:
                 return
             since = None if self._last_frame_s is None else now - self._last_frame_s
-            self._publish_status(
-                heartbeat_status(
-                    self.robot_ids,
-                    camera_state=self.source.state,
-                    source=self.source.info(),
-                    frame_rate_hz=self._rate.rate_hz(now),
-                    seconds_since_frame=since,
-                )
+            status = heartbeat_status(
+                self.robot_ids,
+                camera_state=self.source.state,
+                source=self.source.info(),
+                frame_rate_hz=self._rate.rate_hz(now),
+                seconds_since_frame=since,
+                intrinsics=self._intrinsics_status(),
             )
+            if self._last_frame_s is None:
+                self._last_status = status
+            self._publish_status(status)
+
+    def _on_diagnostics(self) -> None:
+        now = time.monotonic()
+        with self._status_lock:
+            status = dict(self._last_status)
+            since = None if self._last_frame_s is None else now - self._last_frame_s
+        if not status:
+            status = heartbeat_status(
+                self.robot_ids,
+                camera_state=self.source.state,
+                source=self.source.info(),
+                frame_rate_hz=0.0,
+                seconds_since_frame=None,
+                intrinsics=self._intrinsics_status(),
+            )
+        # the camera's state and counters now, the tracking figures of the last frame
+        status["camera_state"] = self.source.state.value
+        status["source"] = self.source.info()
+        status["intrinsics"] = self._intrinsics_status()
+        status["frame_rate_hz"] = round(self._rate.rate_hz(now), 2)
+        report = tracker_report(
+            status,
+            self.robot_ids,
+            name=self.get_fully_qualified_name(),
+            hardware_id=self.hardware_id,
+            seconds_since_frame=since,
+            stale_after_s=self.config.stale_after_s,
+            max_latency_ms=self.config.max_latency_ms,
+        )
+        self._diag_pub.publish(diagnostics_to_msg([report], self._clock_ns()))
 
     # -- detection thread -----------------------------------------------------------------------------
 
@@ -306,11 +486,21 @@ class TrackerNode(Node):
                 )
 
     def _handle(self, frame: Frame) -> None:
+        if self.config.camera_info_topic:
+            self._take_camera_info()
         error = frame.error
         result = None
-        if frame.image is not None:
+        missing_reason = "frame_error"
+        tracker = self.tracker
+        if tracker is None:
+            missing_reason = "no_intrinsics"
+            intr = self._intrinsics_status()
+            error = intr.get("error") or (
+                f"no intrinsics yet: waiting for sensor_msgs/CameraInfo on {intr.get('topic')}"
+            )
+        elif frame.image is not None:
             try:
-                result = self.tracker.process(frame.image)
+                result = tracker.process(frame.image)
             except TrackerError as ex:  # wrong size or format
                 error = str(ex)
                 self.get_logger().error(f"frame {frame.name}: {ex}", throttle_duration_sec=5.0)
@@ -338,21 +528,24 @@ class TrackerNode(Node):
         self._latency.add((self._clock_ns() - frame.stamp_ns) / 1e6)
         with self._status_lock:
             self._last_frame_s = now
-            self._publish_status(
-                frame_status(
-                    result,
-                    self.robot_ids,
-                    stamp_ns=frame.stamp_ns,
-                    frame=frame.name,
-                    camera_state=self.source.state,
-                    source=self.source.info(),
-                    frame_rate_hz=self._rate.rate_hz(now),
-                    latency_ms=self._latency.summary(),
-                    processing_ms=self._processing.summary(),
-                    error=error,
-                    earlier_floor_errors=earlier,
-                )
+            status = frame_status(
+                result,
+                self.robot_ids,
+                stamp_ns=frame.stamp_ns,
+                frame=frame.name,
+                camera_state=self.source.state,
+                source=self.source.info(),
+                frame_rate_hz=self._rate.rate_hz(now),
+                latency_ms=self._latency.summary(),
+                processing_ms=self._processing.summary(),
+                error=error,
+                earlier_floor_errors=earlier,
+                intrinsics=self._intrinsics_status(),
+                stamp_source=frame.stamp_source.value,
+                missing_reason=missing_reason,
             )
+            self._last_status = status
+            self._publish_status(status)
         if (
             self._image_pub is not None
             and result is not None
@@ -367,7 +560,7 @@ class TrackerNode(Node):
         self._status_pub.publish(String(data=json.dumps(status)))
 
     def _publish_image(self, frame: Frame, result: Any) -> None:
-        assert frame.image is not None and self._image_pub is not None
+        assert frame.image is not None and self._image_pub is not None and self.inputs is not None
         annotated = draw_tracking(frame.image, self.inputs.camera, result, self._heights, self._sizes)
         enc, h, w, step, data = image_to_fields(annotated)
         msg = Image(encoding=enc, height=h, width=w, step=step, data=data, is_bigendian=0)

@@ -14,9 +14,11 @@ Entry points
     Region-of-interest tracking, full-frame search periods and the marker consistency check.
 :class:`RenderSettings`, :class:`ImageEffects`
     The synthetic renderer's supersampling and floor, and the per-frame image degradations.
+:class:`IntrinsicsSettings`
+    What ``overhead-calibrate-intrinsics`` accepts: views, corners, image coverage, RMS.
 :class:`Settings`, :func:`load_settings`
     All of the above, loaded from one optional YAML file with sections ``detector``, ``calibration``,
-    ``tracker`` and ``render``.
+    ``tracker``, ``render`` and ``intrinsics``.
 """
 
 from __future__ import annotations
@@ -270,6 +272,55 @@ class ImageEffects:
 
 
 @dataclass(frozen=True)
+class IntrinsicsSettings:
+    """When ``overhead-calibrate-intrinsics`` accepts a set of ChArUco views, and when it refuses it.
+
+    Coverage is measured on the distorted image: the detected ChArUco corners of all usable views are
+    binned into a ``coverage_cols`` x ``coverage_rows`` grid, and counted in the four *corner zones*
+    (the rectangles within ``corner_zone`` of the width and of the height from each image corner),
+    where lens distortion is largest and least constrained by views near the centre.
+
+    Attributes
+    ----------
+    min_views : int
+        Fewest usable views calibrated from (default 10).
+    min_corners_per_view : int
+        A view needs at least this many ChArUco corners, not all on one line, to be usable.
+    max_rms_px : float
+        A calibration whose RMS reprojection error is above this is refused, px.
+    corner_zone : float
+        Size of each corner zone as a fraction of the image width and height.
+    min_corner_zone_points : int
+        Each of the four corner zones must hold at least this many detected corners (over all views).
+    coverage_cols, coverage_rows : int
+        Grid of the reported coverage.
+    target_coverage : float
+        Live capture (``--device``) stops once this fraction of the grid's cells hold a corner (and the
+        views and corner zones are enough).
+    outlier_view_factor : float
+        After a first solve, views whose RMS error is above this many times the median view's (and
+        above ``max_rms_px``) are dropped once and the camera solved again, while ``min_views`` remain.
+    novelty_px : float
+        Live capture saves a view automatically only if its corners moved at least this far (median
+        over the corners shared with every view already saved), px.
+    """
+
+    min_views: int = field(default=10, metadata=_m(ge=3))
+    min_corners_per_view: int = field(default=8, metadata=_m(ge=6))
+    max_rms_px: float = field(default=1.0, metadata=_m(gt=0.0))
+    corner_zone: float = field(default=0.2, metadata=_m(gt=0.0, le=0.5))
+    min_corner_zone_points: int = field(default=4, metadata=_m(ge=1))
+    coverage_cols: int = field(default=8, metadata=_m(ge=2, le=64))
+    coverage_rows: int = field(default=6, metadata=_m(ge=2, le=64))
+    target_coverage: float = field(default=0.7, metadata=_m(gt=0.0, le=1.0))
+    outlier_view_factor: float = field(default=3.0, metadata=_m(gt=1.0))
+    novelty_px: float = field(default=60.0, metadata=_m(ge=0.0))
+
+    def __post_init__(self) -> None:
+        check_ranges(self, "intrinsics")
+
+
+@dataclass(frozen=True)
 class Settings:
     """All tunables of one tracker run."""
 
@@ -277,10 +328,12 @@ class Settings:
     calibration: CalibrationSettings = CalibrationSettings()
     tracker: TrackerSettings = TrackerSettings()
     render: RenderSettings = RenderSettings()
+    intrinsics: IntrinsicsSettings = IntrinsicsSettings()
 
 
 def load_settings(path: str | Path | None) -> Settings:
-    """Settings from an optional YAML file (sections ``detector``, ``calibration``, ``tracker``, ``render``).
+    """Settings from an optional YAML file (sections ``detector``, ``calibration``, ``tracker``, ``render``,
+    ``intrinsics``).
 
     Parameters
     ----------

@@ -2,9 +2,18 @@
 
 Every source has ``read(timeout_s) -> Frame | None`` (blocking at most ``timeout_s``), a
 :class:`CameraState` and ``close()``. Frames carry their capture stamp in nanoseconds of the clock the
-source was given (the node passes its ROS clock): for devices, files and folders the time the frame
-was grabbed; for the image topic the message's header stamp; for the synthetic camera the ground-truth
-stamp of the poses rendered.
+source was given (the node passes its ROS clock), and say where it came from (:class:`StampSource`):
+
+* a V4L2 device: the driver's buffer timestamp (``CAP_PROP_POS_MSEC``, ``CLOCK_MONOTONIC``) moved onto
+  the source's clock, when it is usable (positive, in the past, at most ``max_driver_age_s`` old);
+  otherwise the time the frame was read minus the configured ``latency_s`` (:class:`CaptureTiming`);
+* video files and folders: the time the frame was read minus ``latency_s``;
+* the image topic: the message's header stamp (the camera driver's);
+* the synthetic camera: the ground-truth stamp of the poses rendered.
+
+Frames that arrive faster than they are processed are dropped, newest wins, never queued: a device
+(and a folder or video played at a rate) is read by a :class:`FrameGrabber` thread into a
+:class:`LatestFrameSlot`, as image messages are by their subscription.
 
 Entry points
 ------------
@@ -15,10 +24,15 @@ Entry points
     ``DISCONNECTED`` and it is reopened with exponential backoff (:class:`ReconnectSettings`).
 :class:`LatestFrameSlot`
     One-slot, newest-wins buffer between a subscription callback and the detection thread.
+:class:`FrameGrabber`
+    Reads any source in its own thread into a :class:`LatestFrameSlot` (frames are dropped, not queued).
+:class:`CaptureTiming`, :class:`StampSource`, :func:`driver_stamp_ns`
+    How capture stamps are made.
 :class:`SyntheticCamera`
     Renders the robots' latest ground-truth poses (:class:`~overhead_tracker.render.SceneRenderer`).
-:func:`read_image`
-    ``cv2.imread`` with an :class:`~overhead_tracker.exceptions.ImageError` for unreadable files.
+:func:`read_image`, :func:`write_image`
+    Image files in and out, with an :class:`~overhead_tracker.exceptions.ImageError` for unreadable
+    files and an :class:`~overhead_tracker.exceptions.OutputError` for unwritable ones.
 :func:`expand_images`
     Sorted file list of a glob pattern or a directory.
 """
@@ -29,6 +43,7 @@ import glob
 import math
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
@@ -40,7 +55,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._validate import check_ranges
-from .exceptions import ConfigError, ImageError
+from .exceptions import ConfigError, ImageError, OutputError, TrackerError
 from .render import RobotState, SceneRenderer
 from .settings import ImageEffects
 
@@ -61,6 +76,15 @@ class CameraState(Enum):
     ENDED = "ended"  # a folder or video file played to its end (no loop)
 
 
+class StampSource(Enum):
+    """Where a frame's capture stamp comes from."""
+
+    DRIVER = "driver"  # the V4L2 buffer timestamp
+    READ_TIME = "read_time"  # the time the frame was read, minus the configured latency
+    HEADER = "header"  # the image message's header stamp
+    GROUND_TRUTH = "ground_truth"  # the stamp of the poses the synthetic camera rendered
+
+
 @dataclass(frozen=True, eq=False)
 class Frame:
     """One captured frame.
@@ -77,6 +101,7 @@ class Frame:
         Why ``image`` is None.
     truth : dict robot id -> RobotState
         Poses rendered (synthetic camera only).
+    stamp_source : StampSource
     """
 
     image: NDArray[np.uint8] | None
@@ -84,12 +109,65 @@ class Frame:
     name: str
     error: str | None = None
     truth: dict[str, RobotState] = field(default_factory=dict)
+    stamp_source: StampSource = StampSource.READ_TIME
+
+
+@dataclass(frozen=True)
+class CaptureTiming:
+    """How a camera's frames are stamped.
+
+    Attributes
+    ----------
+    use_driver_timestamps : bool
+        Use the V4L2 buffer timestamp of a device (``CAP_PROP_POS_MSEC``) when it is usable.
+    latency_s : float
+        Time from exposure to the frame being read, subtracted from the read time when there is no
+        usable driver timestamp (and for video files and folders), s.
+    max_driver_age_s : float
+        A driver timestamp older than this when the frame is read is not trusted, s.
+    """
+
+    use_driver_timestamps: bool = True
+    latency_s: float = field(default=0.0, metadata={"ge": 0.0})
+    max_driver_age_s: float = field(default=1.0, metadata={"gt": 0.0})
+
+    def __post_init__(self) -> None:
+        check_ranges(self, "timing")
+
+
+def driver_stamp_ns(
+    pos_msec: float, read_clock_ns: int, read_monotonic_ns: int, max_age_s: float
+) -> int | None:
+    """A V4L2 buffer timestamp moved onto another clock, or None when it is not usable.
+
+    Parameters
+    ----------
+    pos_msec : float
+        ``CAP_PROP_POS_MSEC`` of a V4L2 capture: the buffer timestamp, ``CLOCK_MONOTONIC``, ms
+        (OpenCV returns 0 before the first frame, other backends a position or -1).
+    read_clock_ns, read_monotonic_ns : int
+        The target clock and ``time.monotonic_ns()`` read together, right after the frame, ns.
+    max_age_s : float
+        A timestamp older than this (or in the future) is rejected, s.
+
+    Returns
+    -------
+    int or None
+        Capture time on the target clock, ns.
+    """
+    if not (math.isfinite(pos_msec) and pos_msec > 0):
+        return None
+    age_ns = read_monotonic_ns - round(pos_msec * 1e6)
+    if age_ns < -1_000_000 or age_ns > max_age_s * 1e9:  # 1 ms of rounding allowed
+        return None
+    return read_clock_ns - max(0, age_ns)
 
 
 class FrameSource(Protocol):
     """What the node needs from a source."""
 
-    state: CameraState
+    @property
+    def state(self) -> CameraState: ...
 
     def read(self, timeout_s: float) -> Frame | None: ...
 
@@ -119,6 +197,30 @@ def read_image(path: str | Path) -> NDArray[np.uint8]:
     if img.ndim == 3 and img.shape[2] == 4:
         img = cv2.cvtColor(img, cv2.COLOR_BGRA2BGR)
     return np.asarray(img, dtype=np.uint8)
+
+
+def write_image(path: str | Path, image: NDArray[np.uint8]) -> None:
+    """Write an image file; the format follows the suffix (``.png``, ``.jpg``...).
+
+    Raises
+    ------
+    OutputError
+        If the suffix is not an image format OpenCV writes, or the file cannot be written.
+    """
+    p = Path(path)
+    ext = p.suffix.lower()
+    try:
+        ok, buf = cv2.imencode(ext, image) if ext else (False, None)
+    except cv2.error:
+        ok, buf = False, None
+    if not ok or buf is None:
+        raise OutputError(
+            f"cannot write {p}: {ext or 'no suffix'!r} is not an image format (use .png or .jpg)"
+        )
+    try:
+        p.write_bytes(buf.tobytes())
+    except OSError as ex:
+        raise OutputError(f"cannot write {p}: {ex.strerror or ex}") from None
 
 
 def expand_images(pattern: str) -> list[Path]:
@@ -171,12 +273,22 @@ class ImageFolderSource:
     loop : bool
         Start again after the last file (else the state becomes ``ENDED``).
     clock : callable returning ns
+    latency_s : float
+        Subtracted from the read time, s.
     """
 
-    def __init__(self, pattern: str, rate_hz: float, loop: bool = False, clock: Clock = time.time_ns) -> None:
+    def __init__(
+        self,
+        pattern: str,
+        rate_hz: float,
+        loop: bool = False,
+        clock: Clock = time.time_ns,
+        latency_s: float = 0.0,
+    ) -> None:
         self.files = expand_images(pattern)
         self.loop = loop
         self.clock = clock
+        self.latency_ns = round(latency_s * 1e9)
         self.state = CameraState.STARTING
         self._pacer = _Pacer(rate_hz)
         self._index = 0
@@ -193,7 +305,7 @@ class ImageFolderSource:
             return None
         path = self.files[self._index]
         self._index += 1
-        stamp = self.clock()
+        stamp = self.clock() - self.latency_ns
         try:
             img: NDArray[np.uint8] | None = read_image(path)
             err = None
@@ -243,6 +355,8 @@ class CaptureLike(Protocol):
 
     def read(self) -> tuple[bool, Any]: ...
 
+    def get(self, prop: int) -> float: ...
+
     def release(self) -> None: ...
 
 
@@ -251,7 +365,9 @@ class VideoCaptureSource:
 
     A failed read of a device (or of a file, before its end) marks the camera ``DISCONNECTED``; it is
     released and reopened after ``ReconnectSettings.delay_s(n)`` for the n-th consecutive failure.
-    A video file that ends loops (``loop``) or ends the source (``ENDED``).
+    A video file that ends loops (``loop``) or ends the source (``ENDED``). Stamps: see the module
+    docstring and :class:`CaptureTiming`. Read a device through a :class:`FrameGrabber` (its driver
+    queues a few buffers; reading slower than it delivers would hand out ever older frames).
 
     Parameters
     ----------
@@ -265,6 +381,9 @@ class VideoCaptureSource:
     clock : callable returning ns
     opener : callable, optional
         ``target -> capture`` (default ``cv2.VideoCapture``); tests pass a fake.
+    timing : CaptureTiming
+    monotonic_ns : callable returning ns
+        The clock of V4L2 buffer timestamps (``time.monotonic_ns``; tests pass a fake).
     """
 
     def __init__(
@@ -275,12 +394,19 @@ class VideoCaptureSource:
         reconnect: ReconnectSettings | None = None,
         clock: Clock = time.time_ns,
         opener: Callable[[int | str], CaptureLike] | None = None,
+        timing: CaptureTiming | None = None,
+        monotonic_ns: Clock = time.monotonic_ns,
     ) -> None:
         self.target = target
         self.is_file = isinstance(target, str) and Path(target).is_file()
         self.loop = loop
         self.reconnect = reconnect or ReconnectSettings()
         self.clock = clock
+        self.timing = timing or CaptureTiming()
+        self.monotonic_ns = monotonic_ns
+        self.driver_stamps = 0  # frames stamped with the driver's timestamp
+        self.read_time_stamps = 0  # frames stamped with the read time minus the latency
+        self.last_stamp_source: StampSource | None = None
         self._opener: Callable[[int | str], CaptureLike] = opener or (lambda t: cv2.VideoCapture(t))
         self._pacer = _Pacer(rate_hz)
         self._cap: CaptureLike | None = None
@@ -330,7 +456,7 @@ class VideoCaptureSource:
         if not self._pacer.wait(timeout_s):
             return None
         ok, img = self._cap.read()
-        stamp = self.clock()
+        read_ns, read_mono_ns = self.clock(), self.monotonic_ns()
         if not ok or img is None:
             self._cap.release()
             self._cap = None
@@ -346,7 +472,24 @@ class VideoCaptureSource:
         self.last_error = None
         self.state = CameraState.STREAMING
         self._count += 1
-        return Frame(np.asarray(img, dtype=np.uint8), stamp, f"{self._count:06d}")
+        stamp, src = self._stamp(read_ns, read_mono_ns)
+        return Frame(np.asarray(img, dtype=np.uint8), stamp, f"{self._count:06d}", stamp_source=src)
+
+    def _stamp(self, read_ns: int, read_mono_ns: int) -> tuple[int, StampSource]:
+        t = self.timing
+        if t.use_driver_timestamps and not self.is_file and self._cap is not None:
+            try:
+                pos = float(self._cap.get(cv2.CAP_PROP_POS_MSEC))
+            except (cv2.error, TypeError, ValueError):
+                pos = math.nan
+            stamp = driver_stamp_ns(pos, read_ns, read_mono_ns, t.max_driver_age_s)
+            if stamp is not None:
+                self.driver_stamps += 1
+                self.last_stamp_source = StampSource.DRIVER
+                return stamp, StampSource.DRIVER
+        self.read_time_stamps += 1
+        self.last_stamp_source = StampSource.READ_TIME
+        return read_ns - round(t.latency_s * 1e9), StampSource.READ_TIME
 
     def close(self) -> None:
         if self._cap is not None:
@@ -363,6 +506,10 @@ class VideoCaptureSource:
             "reconnect_attempts": self.reconnects,
             "retry_in_s": round(max(0.0, self._retry_at - time.monotonic()), 3) if self._cap is None else 0.0,
             "last_error": self.last_error,
+            "stamp_source": None if self.last_stamp_source is None else self.last_stamp_source.value,
+            "driver_stamps": self.driver_stamps,
+            "read_time_stamps": self.read_time_stamps,
+            "capture_latency_s": self.timing.latency_s,
         }
 
 
@@ -404,6 +551,92 @@ class LatestFrameSlot:
 
     def info(self) -> dict[str, Any]:
         return {"kind": "topic", "received": self.received, "dropped": self.dropped}
+
+
+class FrameGrabber:
+    """Reads a frame source in its own thread and keeps only its newest frame (newest wins).
+
+    A consumer slower than the camera gets the latest frame each time it reads; the frames in between
+    are dropped (counted in ``info()["dropped"]``), never queued, so a pose is never computed from a
+    frame older than one processing time.
+
+    Parameters
+    ----------
+    source : FrameSource
+        Read only by this grabber's thread from now on.
+    poll_s : float
+        Longest blocking read of the source before the thread checks for ``close``, s.
+    rate_window_s : float
+        Window of the capture-rate estimate, s.
+    """
+
+    def __init__(self, source: FrameSource, poll_s: float = 0.1, rate_window_s: float = 3.0) -> None:
+        self.source = source
+        self.poll_s = poll_s
+        self.slot = LatestFrameSlot()
+        self.grabbed = 0
+        self.last_error: str | None = None
+        self._window_s = rate_window_s
+        self._times: deque[float] = deque()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="overhead_tracker_grabber", daemon=True)
+        self._thread.start()
+
+    @property
+    def state(self) -> CameraState:
+        return self.source.state
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            try:
+                f = self.source.read(self.poll_s)
+            except TrackerError as ex:
+                self.last_error = str(ex)
+                time.sleep(self.poll_s)
+                continue
+            if f is None or self._stop.is_set():
+                continue
+            now = time.monotonic()
+            with self._lock:
+                self.grabbed += 1
+                self._times.append(now)
+            self.slot.put(f)
+
+    def capture_rate_hz(self) -> float:
+        """Frames grabbed per second over the last ``rate_window_s``."""
+        now = time.monotonic()
+        with self._lock:
+            while self._times and now - self._times[0] > self._window_s:
+                self._times.popleft()
+            if len(self._times) < 2:
+                return 0.0
+            span = self._times[-1] - self._times[0]
+            return (len(self._times) - 1) / span if span > 0 else 0.0
+
+    def read(self, timeout_s: float) -> Frame | None:
+        """The newest frame not read yet, waiting at most ``timeout_s``."""
+        return self.slot.read(timeout_s)
+
+    def close(self) -> None:
+        """Stop the thread (waits for its current read) and close the source."""
+        self._stop.set()
+        self._thread.join(timeout=max(2.0, 4 * self.poll_s))
+        self.source.close()
+        self.slot.close()
+
+    def info(self) -> dict[str, Any]:
+        out = dict(self.source.info())
+        out.update(
+            {
+                "grabbed": self.grabbed,
+                "dropped": self.slot.dropped,
+                "capture_rate_hz": round(self.capture_rate_hz(), 2),
+            }
+        )
+        if self.last_error:
+            out["grabber_error"] = self.last_error
+        return out
 
 
 @dataclass
@@ -528,7 +761,7 @@ class SyntheticCamera:
         img = self.renderer.render(states, self.effects)
         self._count += 1
         self.state = CameraState.STREAMING
-        return Frame(img, stamp, f"{self._count:06d}", truth=states)
+        return Frame(img, stamp, f"{self._count:06d}", truth=states, stamp_source=StampSource.GROUND_TRUTH)
 
     def close(self) -> None:
         self.state = CameraState.ENDED

@@ -21,7 +21,18 @@ ended, or waiting), so a subscriber always knows the camera's state. Fields::
      "floor_markers_seen": [40, 41],
      "calibration_message": null,
      "unknown_marker_ids": [],
+     "intrinsics": {"source": "file", "file": "camera.yaml", "camera_name": "overhead", ...},
+     "stamp_source": "driver",             # sources.StampSource of this frame
      "error": null}                        # why a frame could not be processed
+
+``source`` holds the source's own details; a grabbed source (device, paced folder or video) adds
+``grabbed``, ``dropped`` (frames replaced by a newer one before they were processed) and
+``capture_rate_hz``; a device adds ``stamp_source``, ``driver_stamps`` and ``capture_latency_s``.
+
+The same facts, with a level, go to ``/diagnostics`` once a second (:func:`tracker_health`,
+:func:`tracker_report`): STALE when no frame came for ``stale_after_s`` (or none yet), ERROR for a
+disconnected camera, unusable intrinsics, a frame that could not be processed or no camera pose, WARN
+for robots not seen or a latency above ``max_latency_ms``, OK otherwise.
 
 Entry points
 ------------
@@ -29,16 +40,20 @@ Entry points
     Median / p95 over a window, frames per second over a time window.
 :func:`frame_status`, :func:`heartbeat_status`
     The status mappings.
+:func:`tracker_health`, :func:`tracker_report`
+    The diagnostics level and message of a status, and the whole ``DiagnosticReport``.
 """
 
 from __future__ import annotations
 
 import time
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+
+from formation_msgs_py.diagnostics import DiagnosticReport, Level, worst
 
 from .calibration import PoseErrors
 from .sources import CameraState
@@ -99,16 +114,20 @@ def frame_status(
     processing_ms: Mapping[str, float | None],
     error: str | None = None,
     earlier_floor_errors: tuple[PoseErrors, int] | None = None,
+    intrinsics: Mapping[str, Any] | None = None,
+    stamp_source: str | None = None,
+    missing_reason: str = "frame_error",
 ) -> dict[str, Any]:
     """Status of one frame (``result`` None: the frame could not be processed, see ``error``).
 
     ``earlier_floor_errors`` (errors, frames ago) fills the reprojection fields when this frame had no
-    whole-frame search.
+    whole-frame search; ``missing_reason`` is every robot's reason when ``result`` is None
+    (``frame_error``, or ``no_intrinsics`` while the camera's intrinsics have not arrived).
     """
     if result is None:
         seen: list[str] = []
         missing = list(robot_ids)
-        reasons = {r: "frame_error" for r in robot_ids}
+        reasons = {r: missing_reason for r in robot_ids}
         extra: dict[str, Any] = {
             "search": None,
             "camera_pose": None,
@@ -148,6 +167,8 @@ def frame_status(
         "missing": missing,
         "missing_reasons": reasons,
         **extra,
+        "intrinsics": dict(intrinsics or {}),
+        "stamp_source": stamp_source,
         "error": error,
     }
 
@@ -159,6 +180,8 @@ def heartbeat_status(
     source: Mapping[str, Any],
     frame_rate_hz: float,
     seconds_since_frame: float | None,
+    intrinsics: Mapping[str, Any] | None = None,
+    error: str | None = None,
 ) -> dict[str, Any]:
     """Status while no frame arrives: every robot missing, the camera state and source details."""
     return {
@@ -171,5 +194,114 @@ def heartbeat_status(
         "seen": [],
         "missing": list(robot_ids),
         "missing_reasons": {r: "no_frame" for r in robot_ids},
-        "error": None,
+        "intrinsics": dict(intrinsics or {}),
+        "error": error,
     }
+
+
+def tracker_health(
+    status: Mapping[str, Any],
+    robot_ids: Sequence[str],
+    *,
+    seconds_since_frame: float | None,
+    stale_after_s: float,
+    max_latency_ms: float,
+) -> tuple[Level, str]:
+    """Diagnostics level and message of the tracker, from its latest status.
+
+    Parameters
+    ----------
+    status : mapping
+        The latest :func:`frame_status` (or :func:`heartbeat_status` before any frame).
+    robot_ids : sequence of str
+        The robots tracked.
+    seconds_since_frame : float or None
+        Time since the last frame was processed (None: none yet), s.
+    stale_after_s : float
+        No frame for longer than this is ``STALE``, s.
+    max_latency_ms : float
+        A frame-to-publish latency p95 above this is ``WARN``, ms.
+
+    Returns
+    -------
+    (Level, str)
+        The worst of every condition found, and their messages joined by ``; ``.
+    """
+    items: list[tuple[Level, str]] = []
+    state = str(status.get("camera_state"))
+    source = status.get("source") or {}
+    if state == CameraState.DISCONNECTED.value:
+        why = source.get("last_error") or "reads fail"
+        items.append((Level.ERROR, f"camera disconnected ({why}); reopening"))
+    intr = status.get("intrinsics") or {}
+    if intr.get("error"):
+        items.append((Level.ERROR, f"intrinsics: {intr['error']}"))
+    if seconds_since_frame is None:
+        items.append((Level.STALE, f"no frame yet (camera {state})"))
+    elif seconds_since_frame > stale_after_s:
+        items.append((Level.STALE, f"no frame for {seconds_since_frame:.1f} s (camera {state})"))
+    else:
+        reasons: Mapping[str, str] = status.get("missing_reasons") or {}
+        missing = [r for r in robot_ids if r in (status.get("missing") or [])]
+        if status.get("error"):
+            items.append((Level.ERROR, f"last frame: {status['error']}"))
+        elif any(reasons.get(r) == "no_camera_pose" for r in missing):
+            why = status.get("calibration_message") or "not enough floor markers"
+            items.append((Level.ERROR, f"no camera pose: {why}"))
+        elif missing:
+            items.append(
+                (Level.WARN, f"{len(missing)} of {len(robot_ids)} robots not seen: {', '.join(missing)}")
+            )
+        p95 = (status.get("latency_ms") or {}).get("p95")
+        if p95 is not None and p95 > max_latency_ms:
+            items.append((Level.WARN, f"frame-to-publish latency p95 {p95:.0f} ms > {max_latency_ms:g} ms"))
+    if not items:
+        rate = status.get("frame_rate_hz") or 0.0
+        return Level.OK, f"tracking {len(robot_ids)} robots at {rate:.1f} Hz"
+    level = worst(lv for lv, _ in items)
+    return level, "; ".join(m for _, m in items)
+
+
+def tracker_report(
+    status: Mapping[str, Any],
+    robot_ids: Sequence[str],
+    *,
+    name: str,
+    hardware_id: str,
+    seconds_since_frame: float | None,
+    stale_after_s: float,
+    max_latency_ms: float,
+) -> DiagnosticReport:
+    """The tracker's ``DiagnosticStatus``: :func:`tracker_health` and the status's key figures."""
+    level, message = tracker_health(
+        status,
+        robot_ids,
+        seconds_since_frame=seconds_since_frame,
+        stale_after_s=stale_after_s,
+        max_latency_ms=max_latency_ms,
+    )
+    src = status.get("source") or {}
+    lat = status.get("latency_ms") or {}
+    proc = status.get("processing_ms") or {}
+    intr = status.get("intrinsics") or {}
+    stale = seconds_since_frame is None or seconds_since_frame > stale_after_s
+    missing = list(robot_ids) if stale else [r for r in robot_ids if r in (status.get("missing") or [])]
+    values: dict[str, object] = {
+        "source": src.get("kind"),
+        "camera_state": status.get("camera_state"),
+        "intrinsics_source": intr.get("source"),
+        "intrinsics": intr.get("file") or intr.get("topic"),
+        "frame_rate_hz": status.get("frame_rate_hz"),
+        "capture_rate_hz": src.get("capture_rate_hz"),
+        "frames_dropped": src.get("dropped"),
+        "latency_ms_median": lat.get("median"),
+        "latency_ms_p95": lat.get("p95"),
+        "processing_ms_median": proc.get("median"),
+        "seconds_since_frame": None if seconds_since_frame is None else round(seconds_since_frame, 3),
+        "robots_missing": missing,
+        "robots_seen": [] if stale else list(status.get("seen") or []),
+        "stamp_source": status.get("stamp_source") or src.get("stamp_source"),
+        "camera_pose": status.get("camera_pose"),
+        "reprojection_rms_px": status.get("reprojection_rms_px"),
+    }
+    return DiagnosticReport(name=name, hardware_id=hardware_id, level=level, message=message, values=values)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import math
 from pathlib import Path
 from typing import Any
@@ -240,12 +242,51 @@ def test_decoding_settings_reach_the_opencv_detector(tmp_path: Path) -> None:
 
 
 def test_live_parameters_are_validated() -> None:
-    LiveConfig().validate()
+    LiveConfig(source="synthetic").validate()
+    with pytest.raises(ConfigError, match="parameter source is not set"):
+        LiveConfig().validate()  # no default source: never a synthetic camera by accident
     with pytest.raises(ConfigError, match="source must be one of"):
         LiveConfig(source="webcam").validate()
     with pytest.raises(ConfigError, match="image_glob must be set"):
         LiveConfig(source="folder").validate()
     with pytest.raises(ConfigError, match="rate_hz must be >= 0"):
-        LiveConfig(rate_hz=-1.0).validate()
+        LiveConfig(source="synthetic", rate_hz=-1.0).validate()
     with pytest.raises(ConfigError, match="rate_hz must be > 0 for the synthetic camera"):
-        LiveConfig(rate_hz=0.0).validate()
+        LiveConfig(source="synthetic", rate_hz=0.0).validate()
+    with pytest.raises(ConfigError, match="capture_latency_s must be >= 0"):
+        LiveConfig(source="synthetic", capture_latency_s=-0.01).validate()
+
+
+@pytest.mark.parametrize(
+    ("source", "extra"),
+    [
+        ("device", {}),
+        ("video", {"video_path": "run.mp4"}),
+        ("folder", {"image_glob": "frames/*.png"}),
+        ("topic", {}),
+    ],
+)
+def test_every_real_source_needs_its_intrinsics_and_camera_pose(source: str, extra: dict[str, str]) -> None:
+    base = LiveConfig(source=source, **extra)
+    assert base.intrinsics_source == "file"
+    with pytest.raises(ConfigError, match=f"parameter camera_file must be set for source={source}") as ex:
+        base.validate()
+    assert "camera_info_topic" in str(ex.value) and "overhead-calibrate-intrinsics" in str(ex.value)
+    with_camera = dataclasses.replace(base, camera_file="cam.yaml")
+    with pytest.raises(ConfigError, match=f"parameter arena_file must be set for source={source}") as ex:
+        with_camera.validate()
+    assert "calibration_file" in str(ex.value)
+    dataclasses.replace(with_camera, arena_file="lab_arena.yaml").validate()
+    dataclasses.replace(with_camera, calibration_file="cal.yaml").validate()
+    info = dataclasses.replace(base, camera_info_topic="camera/camera_info", calibration_file="cal.yaml")
+    info.validate()
+    assert info.intrinsics_source == "camera_info"
+    with pytest.raises(ConfigError, match="both set"):
+        dataclasses.replace(info, camera_file="cam.yaml").validate()
+
+
+def test_the_synthetic_camera_takes_no_camera_info() -> None:
+    cfg = LiveConfig(source="synthetic")
+    assert cfg.intrinsics_source == "synthetic"
+    with pytest.raises(ConfigError, match="camera_info_topic is for real sources"):
+        dataclasses.replace(cfg, camera_info_topic="camera/camera_info").validate()

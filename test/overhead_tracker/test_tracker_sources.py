@@ -89,6 +89,9 @@ class _FakeCapture:
         self.left -= 1
         return True, np.zeros((4, 4, 3), np.uint8)
 
+    def get(self, prop: int) -> float:
+        return 0.0  # what OpenCV's V4L2 backend gives before the first frame, and most others always
+
     def release(self) -> None:
         self.released = True
 

@@ -19,15 +19,14 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-
-import cv2
+from typing import Any
 
 from ..calibration import CalibrationResult, save_calibration, solve_camera_pose
 from ..detection import MarkerDetector, to_gray
-from ..exceptions import CalibrationError, ImageError, TrackerError
+from ..exceptions import CalibrationError, OutputError, TrackerError
 from ..inputs import load_inputs
 from ..overlay import draw_calibration
-from ..sources import read_image
+from ..sources import read_image, write_image
 
 PROG = "overhead-calibrate"
 
@@ -45,12 +44,22 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _write_overlay(path: str, image: object) -> None:
-    if not cv2.imwrite(path, image):  # type: ignore[call-overload]
-        raise ImageError(f"cannot write overlay {path}")
+def _write_overlay(path: str, image: Any) -> None:
+    write_image(path, image)
+
+
+def _check_writable(path: str, what: str) -> None:
+    p = Path(path)
+    if p.is_dir():
+        raise OutputError(f"cannot write {what} {p}: it is a directory")
+    if not p.parent.is_dir():
+        raise OutputError(f"cannot write {what} {p}: directory {p.parent} does not exist")
 
 
 def run(args: argparse.Namespace) -> int:
+    _check_writable(args.out, "--out")
+    if args.overlay:
+        _check_writable(args.overlay, "--overlay")
     inputs = load_inputs(args.camera, args.arena, None, None, args.settings)
     image = read_image(args.image)
     inputs.camera.check_image(image.shape, f"image {Path(args.image).name}")

@@ -25,7 +25,7 @@ import json
 import sys
 from pathlib import Path
 
-from ..exceptions import TrackerError
+from ..exceptions import OutputError, TrackerError
 from ..inputs import load_inputs
 from ..offline import track_files
 from ..sources import expand_images
@@ -60,7 +60,11 @@ def offline_main(argv: list[str]) -> int:
         files = expand_images(args.images)
         n = missing = errors = 0
         out = Path(args.out)
-        with out.open("w") as fh:
+        try:
+            fh = out.open("w")
+        except OSError as ex:
+            raise OutputError(f"cannot write {out}: {ex.strerror or ex}") from None
+        with fh:
             for _, rec in track_files(files, inputs, args.track_windows):
                 fh.write(json.dumps(rec) + "\n")
                 n += 1
@@ -72,7 +76,7 @@ def offline_main(argv: list[str]) -> int:
         print(f"{PROG}: error: {ex}", file=sys.stderr)
         return 2
     except OSError as ex:
-        print(f"{PROG}: error: {ex}", file=sys.stderr)
+        print(f"{PROG}: error: {ex.filename or args.out}: {ex.strerror or ex}", file=sys.stderr)
         return 2
 
 
