@@ -279,7 +279,7 @@ def capture_views(
     *,
     window: bool = False,
     stdin: Any = None,
-    out: Any = sys.stdout,
+    out: Any = None,
     max_frames: int = 0,
 ) -> list[Path]:
     """Save views of the board from a live camera until the coverage is enough (or ``q``).
@@ -311,7 +311,11 @@ def capture_views(
     from ..exceptions import CameraError
 
     s = detector.settings
-    save_dir.mkdir(parents=True, exist_ok=True)
+    out = out or sys.stdout
+    try:
+        save_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as ex:
+        raise OutputError(f"cannot create {save_dir}: {ex.strerror or ex}") from None
     saved: list[CharucoView] = []
     files: list[Path] = []
     size: tuple[int, int] | None = None
@@ -319,7 +323,8 @@ def capture_views(
     frame_no = 0
     last_line = 0.0
     print(
-        "SPACE or s: save this view, q: stop" + (f"; saving every {every}-th new view" if every else ""),
+        "SPACE or s: save this view, q: stop"
+        + (f"; a view in a new place is saved every {every} frames" if every else ""),
         file=out,
     )
     try:
