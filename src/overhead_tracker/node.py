@@ -253,19 +253,34 @@ class TrackerNode(Node):
     # -- setup ----------------------------------------------------------------------------------------
 
     def _read_parameters(self) -> LiveConfig:
+        """The parameters as a validated :class:`LiveConfig`.
+
+        Scalars are declared with dynamic typing and converted here, so ``-p device:=0`` (an integer on
+        the command line) and ``-p rate_hz:=10`` work; anything else of the wrong type is a
+        :class:`ConfigError` naming the parameter.
+        """
+        from rclpy.exceptions import ParameterException
+
         values: dict[str, Any] = {}
         defaults = LiveConfig()
         for f in dataclasses.fields(LiveConfig):
             tp = LiveConfig.parameter_types()[f.name]
-            desc = ParameterDescriptor(description=f.metadata.get("description", ""))
+            doc = f.metadata.get("description", "")
             if tp is tuple:
-                p = self.declare_parameter(f.name, Parameter.Type.STRING_ARRAY, desc)
+                try:
+                    p = self.declare_parameter(
+                        f.name, Parameter.Type.STRING_ARRAY, ParameterDescriptor(description=doc)
+                    )
+                except ParameterException as ex:
+                    raise ConfigError(f"parameter {f.name} must be a list of strings ({ex})") from None
                 values[f.name] = tuple(str(x) for x in (p.value or ()))
                 continue
-            p = self.declare_parameter(f.name, getattr(defaults, f.name), desc)
-            v = p.value
+            desc = ParameterDescriptor(description=doc, dynamic_typing=True)
+            v = self.declare_parameter(f.name, getattr(defaults, f.name), desc).value
             if tp is float and isinstance(v, int) and not isinstance(v, bool):
                 v = float(v)
+            if tp is str and isinstance(v, int) and not isinstance(v, bool):
+                v = str(v)  # -p device:=0
             if not isinstance(v, tp) or (tp is not bool and isinstance(v, bool)):
                 raise ConfigError(f"parameter {f.name} must be a {tp.__name__}, got {v!r}")
             values[f.name] = v

@@ -245,7 +245,7 @@ def tracker_health(
         missing = [r for r in robot_ids if r in (status.get("missing") or [])]
         if status.get("error"):
             items.append((Level.ERROR, f"last frame: {status['error']}"))
-        elif any(reasons.get(r) == "no_camera_pose" for r in missing):
+        elif status.get("camera_pose") == "none" or any(reasons.get(r) == "no_camera_pose" for r in missing):
             why = status.get("calibration_message") or "not enough floor markers"
             items.append((Level.ERROR, f"no camera pose: {why}"))
         elif missing:

@@ -129,15 +129,32 @@ def _yaw(q: Any) -> float:
 
 
 class Listener:
-    """Collects ``<ns>/<id>/pose`` and ``<ns>/tracker/status`` messages."""
+    """Collects ``<ns>/<id>/pose``, ``<ns>/tracker/status`` and this node's ``/diagnostics`` statuses."""
 
     def __init__(self, node: Any, namespace: str, robot_ids: list[str]) -> None:
+        from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import PoseStamped
         from std_msgs.msg import String
 
         self.node = node
         self.poses: dict[str, list[tuple[int, float, float, float, str]]] = {r: [] for r in robot_ids}
         self.status: list[dict[str, Any]] = []
+        self.diagnostics: list[dict[str, Any]] = []
+        me = f"{namespace}/overhead_tracker"
+
+        def on_diag(msg: Any) -> None:
+            for st in msg.status:
+                if st.name == me:
+                    self.diagnostics.append(
+                        {
+                            "level": st.level if isinstance(st.level, int) else bytes(st.level)[0],
+                            "message": st.message,
+                            "hardware_id": st.hardware_id,
+                            "values": {kv.key: kv.value for kv in st.values},
+                            "t": time.monotonic(),
+                        }
+                    )
+
         self.subs = [
             node.create_subscription(
                 PoseStamped,
@@ -163,6 +180,7 @@ class Listener:
                 _status_qos(),
             )
         )
+        self.subs.append(node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, _status_qos()))
 
     def close(self) -> None:
         for s in self.subs:
@@ -365,6 +383,11 @@ def test_disconnected_camera_is_reported_and_retried(ros: Any, small: Setup, tmp
     assert all(s["seen"] == [] and s["missing"] == ["jetbot1", "jetbot2"] for s in listener.status)
     assert "cannot open" in (listener.status[-1]["source"]["last_error"] or "")
     assert listener.poses["jetbot1"] == []
+    errors = [d for d in listener.diagnostics if d["level"] == 2]  # ERROR
+    assert errors and errors[-1]["message"].startswith("camera disconnected (cannot open"), (
+        listener.diagnostics
+    )
+    assert errors[-1]["hardware_id"] == str(tmp_path / "no_such_video_device")
 
 
 def test_image_topic_source_uses_the_header_stamp(
@@ -435,3 +458,184 @@ def test_bad_parameter_exits_2_with_one_line(tmp_path: Path) -> None:
         "overhead-tracker: error: parameter source must be one of "
         "['synthetic', 'device', 'video', 'folder', 'topic'], got 'webcam'"
     ]
+
+
+def _run_script(*ros_args: str) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, **ROS_ENV}
+    return subprocess.run(
+        [str(VENV_BIN / "overhead-tracker"), "--ros-args", *ros_args, "-r", f"__ns:=/trk_err_{os.getpid()}"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=60,
+        start_new_session=True,
+    )
+
+
+def test_a_real_source_without_a_camera_file_is_an_error(small: Setup, tmp_path: Path) -> None:
+    # -p device:=0 and rate_hz:=10 are integers on the command line: taken as the string and float
+    proc = _run_script("-p", "source:=device", "-p", "device:=0", "-p", "rate_hz:=10")
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    want = "overhead-tracker: error: parameter camera_file must be set for source=device: the camera's"
+    assert len(lines) == 1 and lines[0].startswith(want), proc.stderr
+    proc = _run_script(
+        "-p", f"image_glob:={tmp_path}", "-p", "source:=folder", "-p", f"camera_file:={small.camera_file}"
+    )
+    assert proc.returncode == 2
+    want = "overhead-tracker: error: parameter arena_file must be set for source=folder without a calibration"
+    assert proc.stderr.strip().splitlines()[0].startswith(want), proc.stderr
+    proc = _run_script()
+    assert proc.returncode == 2 and "parameter source is not set" in proc.stderr
+
+
+def test_an_unreadable_parameter_file_is_one_line(small: Setup, tmp_path: Path) -> None:
+    binary = tmp_path / "camera.yaml"
+    binary.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(range(256)))
+    for param, value, expected in (
+        ("camera_file", binary, f"cannot read {binary}: not a text file (binary data, or not UTF-8)"),
+        ("robots_file", tmp_path, f"parameter robots_file: file {str(tmp_path)!r} does not exist"),
+        ("settings_file", binary, f"cannot read {binary}: not a text file"),
+    ):
+        params = {
+            "camera_file": str(small.camera_file),
+            "calibration_file": str(small.pose_file),
+            param: str(value),
+        }
+        args = [x for k, v in params.items() for x in ("-p", f"{k}:={v}")]
+        proc = _run_script("-p", "source:=folder", "-p", f"image_glob:={tmp_path}", *args)
+        assert proc.returncode == 2, proc.stderr
+        lines = proc.stderr.strip().splitlines()
+        assert lines == [f"overhead-tracker: error: {expected}"] or (
+            len(lines) == 1 and lines[0].startswith(f"overhead-tracker: error: {expected}")
+        ), proc.stderr
+
+
+def _camera_info(cam: Any, frame_id: str) -> Any:
+    from sensor_msgs.msg import CameraInfo
+
+    msg = CameraInfo()
+    msg.header.frame_id = frame_id
+    msg.width, msg.height = cam.width_px, cam.height_px
+    msg.distortion_model = cam.distortion_model
+    msg.d = [float(x) for x in cam.distortion]
+    msg.k = [float(x) for x in cam.matrix]
+    return msg
+
+
+def test_camera_info_on_a_topic_gives_the_intrinsics(
+    ros: Any, small: Setup, small_renderer: SceneRenderer, tmp_path: Path
+) -> None:
+    from sensor_msgs.msg import CameraInfo, Image
+
+    from formation_msgs_py.names import IMAGE_QOS
+    from formation_msgs_py.qos import profile
+    from overhead_tracker.rosimage import image_to_fields
+
+    node, executor = ros
+    ns = f"/trk_info_{os.getpid()}"
+    params = {
+        "source": "topic",
+        "image_topic": "camera/image_raw",
+        "camera_info_topic": "camera/camera_info",
+        "calibration_file": str(small.pose_file),
+        "robots_file": str(small.robots_file),
+        "robots": ["jetbot1", "jetbot2"],
+        "heartbeat_period_s": 0.3,
+    }
+    img_pub = node.create_publisher(Image, f"{ns}/camera/image_raw", profile(IMAGE_QOS))
+    info_pub = node.create_publisher(CameraInfo, f"{ns}/camera/camera_info", 10)
+    listener = Listener(node, ns, ["jetbot1", "jetbot2"])
+    imgs = [small_renderer.render({"jetbot1": (0.1 * k, 0.2, 0.0)}) for k in range(3)]
+    proc = NodeProcess(tmp_path, ns, params)
+    sent: dict[int, float] = {}
+
+    def publish(k: int) -> None:
+        enc, h, w, step, data = image_to_fields(imgs[k % 3])
+        msg = Image(encoding=enc, height=h, width=w, step=step, data=data)
+        stamp = 3_000_000_000_000 + k * 50_000_000
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+        msg.header.frame_id = "overhead_cam"
+        img_pub.publish(msg)
+        sent[stamp] = 0.1 * (k % 3)
+        _spin_until(executor, lambda: False, 0.06, proc)
+
+    try:
+        _spin_until(executor, lambda: bool(listener.status), 20.0, proc)
+        for k in range(8):  # no CameraInfo yet: frames are reported, not tracked
+            publish(k)
+        _spin_until(executor, lambda: any(s.get("frame") for s in listener.status), 3.0, proc)
+        before = [s for s in listener.status if s.get("frame")]
+        for k in range(8, 40):
+            info_pub.publish(_camera_info(small.camera, "overhead_cam"))
+            publish(k)
+        _spin_until(executor, lambda: len(listener.poses["jetbot1"]) >= 10, 3.0, proc)
+    finally:
+        rc = proc.stop()
+        listener.close()
+        node.destroy_publisher(img_pub)
+        node.destroy_publisher(info_pub)
+    assert rc == 0, proc.log.read_text()
+    assert before, proc.log.read_text()
+    assert all(s["missing_reasons"]["jetbot1"] == "no_intrinsics" for s in before)
+    assert "waiting for sensor_msgs/CameraInfo on " + f"{ns}/camera/camera_info" in before[0]["error"]
+    got = listener.poses["jetbot1"]
+    assert len(got) >= 10, proc.log.read_text()
+    for stamp, x, y, *_ in got:
+        assert stamp in sent and abs(x - sent[stamp]) < 0.005 and abs(y - 0.2) < 0.005
+    tracked = [s for s in listener.status if s.get("seen")]
+    intr = tracked[-1]["intrinsics"]
+    assert intr["source"] == "camera_info" and intr["camera_name"] == "overhead_cam"
+    assert intr["topic"] == f"{ns}/camera/camera_info" and intr["received"] >= 1
+    assert tracked[-1]["stamp_source"] == "header"
+
+
+def test_diagnostics_warn_for_a_missing_robot_then_go_stale(
+    ros: Any, small: Setup, small_renderer: SceneRenderer, tmp_path: Path
+) -> None:
+    node, executor = ros
+    folder = tmp_path / "frames"
+    folder.mkdir()
+    for k in range(6):
+        cv2.imwrite(str(folder / f"f_{k:02d}.png"), small_renderer.render({"jetbot1": (0.1 * k, 0.0, 0.0)}))
+    ns = f"/trk_diag_{os.getpid()}"
+    params = {
+        **_base_params(small),
+        "source": "folder",
+        "image_glob": str(folder / "*.png"),
+        "rate_hz": 5.0,
+        "calibration_file": str(small.pose_file),
+        "diagnostics_period_s": 0.25,
+        "stale_after_s": 0.8,
+    }
+    listener = Listener(node, ns, ["jetbot1", "jetbot2"])
+    proc = NodeProcess(tmp_path, ns, params)
+    try:
+
+        def stale_after_warn() -> bool:
+            levels = [d["level"] for d in listener.diagnostics]
+            return 1 in levels and levels[-1] == 3 and levels.index(1) < len(levels) - 1
+
+        _spin_until(executor, stale_after_warn, 25.0, proc)
+    finally:
+        rc = proc.stop()
+        listener.close()
+    assert rc == 0, proc.log.read_text()
+    d = listener.diagnostics
+    warn = [x for x in d if x["level"] == 1]
+    assert warn, d
+    assert warn[0]["message"] == "1 of 2 robots not seen: jetbot2"
+    v = warn[0]["values"]
+    assert v["robots_missing"] == "[jetbot2]" and v["robots_seen"] == "[jetbot1]"
+    assert v["source"] == "folder" and v["intrinsics_source"] == "file" and float(v["frame_rate_hz"]) > 1.0
+    assert float(v["latency_ms_median"]) >= 0.0 and v["intrinsics"] == str(small.camera_file)
+    assert all(x["hardware_id"] == str(folder / "*.png") for x in d)
+    last = d[-1]
+    assert (
+        last["level"] == 3
+        and last["message"].startswith("no frame for ")
+        and "(camera ended)" in last["message"]
+    )
+    assert last["values"]["robots_missing"] == "[jetbot1, jetbot2]"
+    first_stale = next(x for x in d[d.index(warn[-1]) :] if x["level"] == 3)
+    assert float(first_stale["values"]["seconds_since_frame"]) > 0.8  # stale only once stale_after_s passed

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import time
 from pathlib import Path
 from typing import Any
@@ -17,12 +18,16 @@ from overhead_tracker.rosimage import image_from_fields, image_to_fields
 from overhead_tracker.settings import ImageEffects
 from overhead_tracker.sources import (
     CameraState,
+    CaptureTiming,
     Frame,
+    FrameGrabber,
     ImageFolderSource,
     LatestFrameSlot,
     ReconnectSettings,
+    StampSource,
     SyntheticCamera,
     VideoCaptureSource,
+    driver_stamp_ns,
     read_image,
 )
 from overhead_tracker.status import RateMeter, RollingStats, frame_status
@@ -271,3 +276,119 @@ def test_synthetic_frame_is_one_instant(small: Setup) -> None:
     assert snap is not None and snap[0] == 5_100_000_000
     j2 = snap[1]["jetbot2"]
     assert j2.x_m == pytest.approx(1.06) and j2.theta_rad == pytest.approx(0.2)
+
+
+# -- capture stamps and dropping -----------------------------------------------------------------------
+
+
+def test_driver_stamp_is_moved_onto_the_node_clock() -> None:
+    mono, wall = 5_000_000_000, 1_700_000_000_000_000_000
+    # exposed 40 ms before the read: stamped 40 ms before the read time on the node clock
+    assert driver_stamp_ns(4960.0, wall, mono, 1.0) == wall - 40_000_000
+    assert driver_stamp_ns(0.0, wall, mono, 1.0) is None  # OpenCV's value before a first frame
+    assert driver_stamp_ns(-1.0, wall, mono, 1.0) is None  # backends without the property
+    assert driver_stamp_ns(float("nan"), wall, mono, 1.0) is None
+    assert driver_stamp_ns(3000.0, wall, mono, 1.0) is None  # 2 s old: not this frame's
+    assert driver_stamp_ns(1.7e15, wall, mono, 1.0) is None  # a wall-clock timestamp: in the "future"
+
+
+class _TimedCapture:
+    """A camera that exposes a frame, then takes ``transfer_s`` to deliver it; its driver timestamps
+    the exposure on CLOCK_MONOTONIC (as V4L2 does) if ``driver_stamps``."""
+
+    def __init__(self, transfer_s: float, driver_stamps: bool, period_s: float = 0.0) -> None:
+        self.transfer_s, self.driver_stamps, self.period_s = transfer_s, driver_stamps, period_s
+        self.exposures: list[tuple[int, int]] = []  # (wall ns, monotonic ns) of each exposure
+        self._pos_msec = 0.0
+
+    def isOpened(self) -> bool:  # OpenCV's spelling
+        return True
+
+    def read(self) -> tuple[bool, Any]:
+        if self.period_s:
+            time.sleep(self.period_s)
+        self.exposures.append((time.time_ns(), time.monotonic_ns()))
+        time.sleep(self.transfer_s)
+        self._pos_msec = self.exposures[-1][1] / 1e6 if self.driver_stamps else 0.0
+        img = np.full((4, 4), len(self.exposures) % 256, np.uint8)
+        return True, img
+
+    def get(self, prop: int) -> float:
+        assert prop == cv2.CAP_PROP_POS_MSEC
+        return self._pos_msec
+
+    def release(self) -> None:
+        pass
+
+
+def test_device_stamps_are_the_capture_time() -> None:
+    cap = _TimedCapture(transfer_s=0.03, driver_stamps=True)
+    src = VideoCaptureSource(0, opener=lambda t: cap, clock=time.time_ns)
+    for _ in range(5):
+        before_read = time.time_ns()
+        f = src.read(1.0)
+        assert f is not None and f.stamp_source is StampSource.DRIVER
+        exposed_wall = cap.exposures[-1][0]
+        assert abs(f.stamp_ns - exposed_wall) < 2_000_000  # within 2 ms of the exposure
+        assert time.time_ns() - f.stamp_ns >= 25_000_000  # not the read time (30 ms later)
+        assert f.stamp_ns >= before_read
+    assert src.info()["stamp_source"] == "driver" and src.info()["driver_stamps"] == 5
+
+
+def test_without_a_driver_timestamp_the_stated_latency_is_subtracted() -> None:
+    cap = _TimedCapture(transfer_s=0.03, driver_stamps=False)
+    timing = CaptureTiming(use_driver_timestamps=True, latency_s=0.03)
+    src = VideoCaptureSource(0, opener=lambda t: cap, clock=time.time_ns, timing=timing)
+    for _ in range(5):
+        f = src.read(1.0)
+        after = time.time_ns()
+        assert f is not None and f.stamp_source is StampSource.READ_TIME
+        # the read time minus the 30 ms stated: the exposure, to the scheduler's accuracy
+        assert abs(f.stamp_ns - cap.exposures[-1][0]) < 5_000_000
+        assert after - f.stamp_ns >= 30_000_000
+    assert src.info()["read_time_stamps"] == 5 and src.info()["capture_latency_s"] == 0.03
+    # driver timestamps switched off: the latency is used even when the driver has one
+    cap2 = _TimedCapture(transfer_s=0.0, driver_stamps=True)
+    off = VideoCaptureSource(0, opener=lambda t: cap2, timing=CaptureTiming(False, 0.05))
+    f = off.read(1.0)
+    assert f is not None and f.stamp_source is StampSource.READ_TIME
+
+
+def test_a_slow_consumer_gets_the_newest_frame_and_the_rest_are_dropped() -> None:
+    cap = _TimedCapture(transfer_s=0.0, driver_stamps=True, period_s=0.005)  # ~200 frames/s
+    grabber = FrameGrabber(VideoCaptureSource(0, opener=lambda t: cap, clock=time.time_ns), poll_s=0.05)
+    try:
+        got = []
+        for _ in range(8):
+            f = grabber.read(1.0)
+            assert f is not None
+            produced = len(cap.exposures)
+            index = int(f.image[0, 0]) if f.image is not None else -1
+            got.append((index, produced % 256, time.time_ns() - f.stamp_ns))
+            time.sleep(0.05)  # processing takes 10 camera frames
+        info = grabber.info()
+    finally:
+        grabber.close()
+    # each frame read is the newest there was (one frame may have come in since), never a queued one
+    for index, produced, age_ns in got[1:]:
+        assert (produced - index) % 256 <= 2, got
+        assert age_ns < 40_000_000, got  # a queue would make this grow by ~50 ms per read
+    indices = [i for i, _, _ in got]
+    assert all((b - a) % 256 >= 2 for a, b in itertools.pairwise(indices))  # frames were skipped
+    assert info["dropped"] >= 7 and info["grabbed"] >= info["dropped"] + 8
+    assert info["capture_rate_hz"] > 50.0 and info["kind"] == "device"
+
+
+def test_grabber_reports_the_source_state_and_closes_it(tmp_path: Path) -> None:
+    for i in range(2):
+        cv2.imwrite(str(tmp_path / f"{i}.png"), np.zeros((4, 4), np.uint8))
+    g = FrameGrabber(ImageFolderSource(str(tmp_path), rate_hz=50.0), poll_s=0.02)
+    try:
+        assert g.read(1.0) is not None
+        deadline = time.monotonic() + 2.0
+        while g.state is not CameraState.ENDED and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert g.state is CameraState.ENDED
+    finally:
+        g.close()
+    assert g.read(0.01) is None

@@ -21,6 +21,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import cv2
+
 from ..calibration import CalibrationResult, save_calibration, solve_camera_pose
 from ..detection import MarkerDetector, to_gray
 from ..exceptions import CalibrationError, OutputError, TrackerError
@@ -60,6 +62,11 @@ def run(args: argparse.Namespace) -> int:
     _check_writable(args.out, "--out")
     if args.overlay:
         _check_writable(args.overlay, "--overlay")
+        if not cv2.haveImageWriter(args.overlay):
+            suffix = Path(args.overlay).suffix or "no suffix"
+            raise OutputError(
+                f"cannot write --overlay {args.overlay}: {suffix!r} is not an image format (use .png)"
+            )
     inputs = load_inputs(args.camera, args.arena, None, None, args.settings)
     image = read_image(args.image)
     inputs.camera.check_image(image.shape, f"image {Path(args.image).name}")
