@@ -10,6 +10,7 @@ Modules (none but :mod:`.node` and the entry script import rclpy, so this packag
 
 * :mod:`.config`, :mod:`.camera`, :mod:`.settings`, :mod:`.inputs` - validated inputs (YAML)
 * :mod:`.detection` - ArUco detection with sub-pixel corners
+* :mod:`.intrinsics` - intrinsic calibration from ChArUco views, the printable board
 * :mod:`.calibration` - camera pose from the floor markers, ``CAL.yaml``
 * :mod:`.geometry` - pure planar helpers
 * :mod:`.tracker` - :class:`~.tracker.Tracker`: frame -> poses / missing robots
@@ -18,7 +19,9 @@ Modules (none but :mod:`.node` and the entry script import rclpy, so this packag
 * :mod:`.sources`, :mod:`.rosimage`, :mod:`.status`, :mod:`.live_config` - the live node's pure parts
 * :mod:`.node` - the rclpy node; :mod:`.cli` and :mod:`.bench` - console scripts
 
-Console scripts: ``overhead-calibrate``, ``overhead-tracker`` (``--offline`` or live), ``tracker-bench``.
+Console scripts: ``overhead-calibrate-intrinsics`` (camera intrinsics from a ChArUco board),
+``overhead-calibrate`` (camera pose from the floor markers), ``overhead-tracker`` (``--offline`` or
+live), ``tracker-bench``.
 """
 
 from __future__ import annotations

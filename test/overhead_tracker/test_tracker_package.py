@@ -18,11 +18,13 @@ PURE_MODULES = [
     "overhead_tracker.calibration",
     "overhead_tracker.camera",
     "overhead_tracker.cli.calibrate",
+    "overhead_tracker.cli.calibrate_intrinsics",
     "overhead_tracker.cli.tracker",
     "overhead_tracker.config",
     "overhead_tracker.detection",
     "overhead_tracker.geometry",
     "overhead_tracker.inputs",
+    "overhead_tracker.intrinsics",
     "overhead_tracker.live_config",
     "overhead_tracker.offline",
     "overhead_tracker.overlay",
@@ -40,7 +42,7 @@ def test_no_module_but_the_node_imports_rclpy() -> None:
         "import sys\n"
         f"for m in {PURE_MODULES!r}:\n"
         "    __import__(m)\n"
-        "ros = ('rclpy', 'geometry_msgs', 'sensor_msgs', 'std_msgs')\n"
+        "ros = ('rclpy', 'geometry_msgs', 'sensor_msgs', 'std_msgs', 'diagnostic_msgs')\n"
         "bad = sorted(m for m in sys.modules if m.split('.')[0] in ros)\n"
         "print(bad)\n"
         "sys.exit(1 if bad else 0)\n"

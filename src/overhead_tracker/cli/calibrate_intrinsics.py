@@ -218,6 +218,9 @@ class _Keys:
 
 
 def _gui_available() -> bool:
+    """An OpenCV window can be opened (a GUI build of OpenCV and a display)."""
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        return False  # a GUI build would abort the process without a display
     try:
         cv2.namedWindow(PROG, cv2.WINDOW_NORMAL)
     except cv2.error:
