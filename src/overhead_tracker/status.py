@@ -30,9 +30,10 @@ ended, or waiting), so a subscriber always knows the camera's state. Fields::
 ``capture_rate_hz``; a device adds ``stamp_source``, ``driver_stamps`` and ``capture_latency_s``.
 
 The same facts, with a level, go to ``/diagnostics`` once a second (:func:`tracker_health`,
-:func:`tracker_report`): STALE when no frame came for ``stale_after_s`` (or none yet), ERROR for a
-disconnected camera, unusable intrinsics, a frame that could not be processed or no camera pose, WARN
-for robots not seen or a latency above ``max_latency_ms``, OK otherwise.
+:func:`tracker_report`): STALE when no frame came for ``stale_after_s`` (or none yet) or the intrinsics have
+not arrived yet (``camera_info_topic``), ERROR for a disconnected camera, unusable intrinsics, a frame
+that could not be processed or no camera pose, WARN for robots not seen or a latency above
+``max_latency_ms``, OK otherwise.
 
 Entry points
 ------------
@@ -243,7 +244,11 @@ def tracker_health(
     else:
         reasons: Mapping[str, str] = status.get("missing_reasons") or {}
         missing = [r for r in robot_ids if r in (status.get("missing") or [])]
-        if status.get("error"):
+        if missing and all(reasons.get(r) == "no_intrinsics" for r in missing) and not intr.get("error"):
+            items.append(
+                (Level.STALE, f"frames are not tracked: {status.get('error') or 'no intrinsics yet'}")
+            )
+        elif status.get("error") and not intr.get("error"):
             items.append((Level.ERROR, f"last frame: {status['error']}"))
         elif status.get("camera_pose") == "none" or any(reasons.get(r) == "no_camera_pose" for r in missing):
             why = status.get("calibration_message") or "not enough floor markers"

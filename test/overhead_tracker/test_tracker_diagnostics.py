@@ -117,6 +117,22 @@ def test_errors_outrank_warnings_and_staleness(small: Setup, small_renderer: Sce
         intrinsics={"source": "camera_info", "error": "K is all zero"},
     )
     assert _health(no_info, None)[0] is Level.ERROR
+    waiting = frame_status(
+        None,
+        IDS,
+        stamp_ns=1,
+        frame="f",
+        camera_state=CameraState.STREAMING,
+        source={},
+        frame_rate_hz=5.0,
+        latency_ms={},
+        processing_ms={},
+        error="no intrinsics yet: waiting for sensor_msgs/CameraInfo on /camera/camera_info",
+        intrinsics={"source": "camera_info", "topic": "/camera/camera_info"},
+        missing_reason="no_intrinsics",
+    )
+    level, msg = _health(waiting, 0.1)
+    assert level is Level.STALE and msg.startswith("frames are not tracked: no intrinsics yet: waiting for")
 
 
 def test_report_names_the_node_and_the_camera_and_carries_the_figures(
