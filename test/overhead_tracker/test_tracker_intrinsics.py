@@ -313,3 +313,18 @@ def test_camera_info_fields_give_the_camera_model() -> None:
         camera_from_camera_info(640, 480, "plumb_bob", [], k, binning=(2, 2))
     with pytest.raises(ConfigError, match="region of interest"):
         camera_from_camera_info(640, 480, "plumb_bob", [], k, roi=(10, 10, 100, 100))
+
+
+def test_a_board_of_the_other_opencv_layout_is_recognised(tmp_path: Path, capsys: Any) -> None:
+    legacy = BoardSpec(6, 4, 0.04, 0.03, "DICT_5X5_100", legacy_pattern=True)
+    files = []
+    for i, margin in enumerate((60, 90, 120)):
+        img = legacy.board().generateImage((1440, 1040), marginSize=margin)
+        files.append(tmp_path / f"v{i}.png")
+        cv2.imwrite(str(files[-1]), img)
+    asked = BoardSpec(6, 4, 0.04, 0.03, "DICT_5X5_100")  # the current layout: markers, but no corners
+    views, _ = cli.detect_files(files, ViewDetector(asked))
+    assert all(v.reason is not None and v.reason.endswith("markers but no corners") for v in views)
+    spec, views = cli._try_other_layout(asked, views, files, IntrinsicsSettings())
+    assert spec.legacy_pattern and all(v.usable and len(v.ids) == 15 for v in views)
+    assert "give --legacy-pattern next time" in capsys.readouterr().out

@@ -40,6 +40,7 @@ import select
 import sys
 import time
 from collections.abc import Callable, Iterator
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -122,8 +123,6 @@ def _settings(args: argparse.Namespace) -> IntrinsicsSettings:
         over["max_rms_px"] = args.max_rms
     if not over:
         return s
-    from dataclasses import replace
-
     try:
         return replace(s, **over)
     except ConfigError as ex:
@@ -155,6 +154,26 @@ def detect_files(
             continue
         views.append(detector.detect(to_gray(img), f.name))
     return views, size
+
+
+def _try_other_layout(
+    spec: BoardSpec, views: list[CharucoView], files: list[Path], s: IntrinsicsSettings
+) -> tuple[BoardSpec, list[CharucoView]]:
+    """With an even number of rows, OpenCV's layouts before and after 4.6 differ: markers are found but
+    no corners. If most views look like that, try the other layout and keep it if it finds more."""
+    stuck = sum(1 for v in views if v.reason is not None and v.reason.endswith("markers but no corners"))
+    if spec.squares_y % 2 or stuck < max(1, len(views) // 2):
+        return spec, views
+    other = replace(spec, legacy_pattern=not spec.legacy_pattern)
+    views2, _ = detect_files(files, ViewDetector(other, s))
+    if sum(v.usable for v in views2) <= sum(v.usable for v in views):
+        return spec, views
+    flag = "--legacy-pattern" if other.legacy_pattern else "no --legacy-pattern"
+    print(
+        f"note: the views show OpenCV's {'legacy (before 4.6)' if other.legacy_pattern else 'current'} board "
+        f"layout, not the one asked for; using it (give {flag} next time)"
+    )
+    return other, views2
 
 
 def write_outcome(outcome: CalibrationOutcome, out: str | None, camera_name: str) -> None:
@@ -450,6 +469,7 @@ def run(args: argparse.Namespace, opener: Callable[[str, int, int], Any] = _open
     views, size = detect_files(files, detector)
     if size is None:
         raise ImageError(f"none of the {len(files)} files of {args.images!r} is a readable image")
+    spec, views = _try_other_layout(spec, views, files, s)
     outcome = run_intrinsic_calibration(
         views, size[0], size[1], spec, args.model, settings=s, fix_k3=args.fix_k3,
         zero_tangent=args.zero_tangent, camera_name=args.camera_name,
