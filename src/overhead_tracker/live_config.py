@@ -287,6 +287,8 @@ def resolve_file(value: str, default_name: str | None, parameter: str) -> Path |
     """
     if value:
         p = Path(value).expanduser()
+        if p.is_dir():
+            raise ConfigError(f"parameter {parameter}: {value!r} is a directory, not a file")
         if not p.is_file():
             raise ConfigError(f"parameter {parameter}: file {value!r} does not exist")
         return p

@@ -494,7 +494,12 @@ def test_an_unreadable_parameter_file_is_one_line(small: Setup, tmp_path: Path) 
     binary.write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(range(256)))
     for param, value, expected in (
         ("camera_file", binary, f"cannot read {binary}: not a text file (binary data, or not UTF-8)"),
-        ("robots_file", tmp_path, f"parameter robots_file: file {str(tmp_path)!r} does not exist"),
+        ("robots_file", tmp_path, f"parameter robots_file: {str(tmp_path)!r} is a directory, not a file"),
+        (
+            "arena_file",
+            tmp_path / "nope.yaml",
+            f"parameter arena_file: file {str(tmp_path / 'nope.yaml')!r} does not",
+        ),
         ("settings_file", binary, f"cannot read {binary}: not a text file"),
     ):
         params = {
