@@ -6,9 +6,9 @@ Entry points
 :func:`load_yaml`
     Read a YAML mapping from a file, with an error naming the file when it is missing, unreadable, a
     directory, binary (not UTF-8 text) or malformed.
-:func:`write_text`
-    Write a text file, with an :class:`~overhead_tracker.exceptions.OutputError` naming the file and
-    the reason when it cannot be written.
+:func:`write_text`, :func:`check_writable`
+    Write a text file, or check before any work that an output can be written, with an
+    :class:`~overhead_tracker.exceptions.OutputError` naming the file and the reason.
 :func:`as_float`, :func:`as_int`, :func:`as_vector`, :func:`as_str`, :func:`as_mapping`, :func:`check_keys`
     Convert one value, naming the key (``where``) and the value in every error.
 :func:`from_mapping`, :func:`check_ranges`, :func:`to_mapping`
@@ -54,6 +54,16 @@ def load_yaml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"cannot read {p}: not a text file (binary data, or not UTF-8)") from None
 
 
+def check_writable(path: str | Path, what: str = "") -> None:
+    """Raise :class:`OutputError` if ``path`` is a directory or its directory does not exist."""
+    p = Path(path)
+    name = f"{what} {p}" if what else str(p)
+    if p.is_dir():
+        raise OutputError(f"cannot write {name}: it is a directory")
+    if not p.resolve().parent.is_dir():
+        raise OutputError(f"cannot write {name}: directory {p.parent} does not exist")
+
+
 def write_text(path: str | Path, text: str) -> None:
     """Write ``text`` to ``path``.
 
@@ -77,6 +87,7 @@ __all__ = [
     "as_vector",
     "check_keys",
     "check_ranges",
+    "check_writable",
     "from_mapping",
     "load_yaml",
     "to_mapping",

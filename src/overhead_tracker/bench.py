@@ -31,13 +31,12 @@ import math
 import sys
 import time
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ._validate import write_text
+from ._validate import check_writable, write_text
 from .baseline import floor_homography, homography_robot_positions
 from .calibration import solve_camera_pose
 from .detection import MarkerDetector
@@ -395,8 +394,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.sequences < 1 or args.frames < 1:
             raise TrackerError("--sequences and --frames must be >= 1")
-        if args.json and not Path(args.json).resolve().parent.is_dir():
-            raise TrackerError(f"cannot write {args.json}: directory {Path(args.json).parent} does not exist")
+        if args.json:
+            check_writable(args.json, "--json")
         inputs = load_inputs(args.camera, args.arena, args.robots, None, args.settings)
         truth = load_inputs(args.camera, args.arena, args.robots, args.true_pose, args.settings)
         t0 = time.perf_counter()

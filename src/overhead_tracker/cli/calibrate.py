@@ -23,6 +23,7 @@ from typing import Any
 
 import cv2
 
+from .._validate import check_writable
 from ..calibration import CalibrationResult, save_calibration, solve_camera_pose
 from ..detection import MarkerDetector, to_gray
 from ..exceptions import CalibrationError, OutputError, TrackerError
@@ -50,18 +51,10 @@ def _write_overlay(path: str, image: Any) -> None:
     write_image(path, image)
 
 
-def _check_writable(path: str, what: str) -> None:
-    p = Path(path)
-    if p.is_dir():
-        raise OutputError(f"cannot write {what} {p}: it is a directory")
-    if not p.parent.is_dir():
-        raise OutputError(f"cannot write {what} {p}: directory {p.parent} does not exist")
-
-
 def run(args: argparse.Namespace) -> int:
-    _check_writable(args.out, "--out")
+    check_writable(args.out, "--out")
     if args.overlay:
-        _check_writable(args.overlay, "--overlay")
+        check_writable(args.overlay, "--overlay")
         if not cv2.haveImageWriter(args.overlay):
             suffix = Path(args.overlay).suffix or "no suffix"
             raise OutputError(

@@ -48,6 +48,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from .._validate import check_writable
 from ..camera import save_camera
 from ..detection import to_gray
 from ..exceptions import ConfigError, ImageError, IntrinsicsError, OutputError, TrackerError
@@ -444,11 +445,7 @@ def run(args: argparse.Namespace, opener: Callable[[str, int, int], Any] = _open
         raise ConfigError("give either --images or --device, not both")
     if args.out is None:
         raise ConfigError("--out (the camera calibration YAML to write) is required to calibrate")
-    out = Path(args.out)
-    if out.is_dir():
-        raise OutputError(f"cannot write {out}: it is a directory")
-    if not out.parent.is_dir():
-        raise OutputError(f"cannot write {out}: directory {out.parent} does not exist")
+    check_writable(args.out)
     s = _settings(args)
     detector = ViewDetector(spec, s)
     if args.device is not None:

@@ -25,6 +25,7 @@ import json
 import sys
 from pathlib import Path
 
+from .._validate import check_writable
 from ..exceptions import OutputError, TrackerError
 from ..inputs import load_inputs
 from ..offline import track_files
@@ -56,6 +57,7 @@ def _offline_parser() -> argparse.ArgumentParser:
 def offline_main(argv: list[str]) -> int:
     args = _offline_parser().parse_args(argv)
     try:
+        check_writable(args.out, "--out")
         inputs = load_inputs(args.camera, args.arena, args.robots, args.calibration, args.settings)
         files = expand_images(args.images)
         n = missing = errors = 0
