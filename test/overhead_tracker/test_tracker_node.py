@@ -598,49 +598,59 @@ def test_camera_info_on_a_topic_gives_the_intrinsics(
 def test_diagnostics_warn_for_a_missing_robot_then_go_stale(
     ros: Any, small: Setup, small_renderer: SceneRenderer, tmp_path: Path
 ) -> None:
+    """Images with jetbot1 only: WARN naming jetbot2; the images stop: STALE once stale_after_s passed."""
+    from sensor_msgs.msg import Image
+
+    from formation_msgs_py.names import IMAGE_QOS
+    from formation_msgs_py.qos import profile
+    from overhead_tracker.rosimage import image_to_fields
+
     node, executor = ros
-    folder = tmp_path / "frames"
-    folder.mkdir()
-    for k in range(6):
-        cv2.imwrite(str(folder / f"f_{k:02d}.png"), small_renderer.render({"jetbot1": (0.1 * k, 0.0, 0.0)}))
     ns = f"/trk_diag_{os.getpid()}"
     params = {
         **_base_params(small),
-        "source": "folder",
-        "image_glob": str(folder / "*.png"),
-        "rate_hz": 5.0,
+        "source": "topic",
+        "image_topic": "camera/image_raw",
         "calibration_file": str(small.pose_file),
         "diagnostics_period_s": 0.25,
         "stale_after_s": 0.8,
     }
+    pub = node.create_publisher(Image, f"{ns}/camera/image_raw", profile(IMAGE_QOS))
+    enc, h, w, step, data = image_to_fields(small_renderer.render({"jetbot1": (0.3, 0.0, 0.0)}))
     listener = Listener(node, ns, ["jetbot1", "jetbot2"])
     proc = NodeProcess(tmp_path, ns, params)
+    stopped_at = math.inf
     try:
-
-        def stale_after_warn() -> bool:
-            levels = [d["level"] for d in listener.diagnostics]
-            return 1 in levels and levels[-1] == 3 and levels.index(1) < len(levels) - 1
-
-        _spin_until(executor, stale_after_warn, 25.0, proc)
+        deadline = time.monotonic() + 30.0
+        while time.monotonic() < deadline and sum(d["level"] == 1 for d in listener.diagnostics) < 3:
+            msg = Image(encoding=enc, height=h, width=w, step=step, data=data)
+            msg.header.stamp = node.get_clock().now().to_msg()
+            pub.publish(msg)
+            _spin_until(executor, lambda: False, 0.1, proc)
+        stopped_at = time.monotonic()  # no image from now on
+        _spin_until(
+            executor,
+            lambda: any(d["level"] == 3 and d["t"] > stopped_at for d in listener.diagnostics),
+            10.0,
+            proc,
+        )
     finally:
         rc = proc.stop()
         listener.close()
+        node.destroy_publisher(pub)
     assert rc == 0, proc.log.read_text()
     d = listener.diagnostics
     warn = [x for x in d if x["level"] == 1]
-    assert warn, d
+    assert warn, (d, proc.log.read_text())
     assert warn[0]["message"] == "1 of 2 robots not seen: jetbot2"
-    v = warn[0]["values"]
+    v = warn[-1]["values"]
     assert v["robots_missing"] == "[jetbot2]" and v["robots_seen"] == "[jetbot1]"
-    assert v["source"] == "folder" and v["intrinsics_source"] == "file" and float(v["frame_rate_hz"]) > 1.0
+    assert v["source"] == "topic" and v["intrinsics_source"] == "file" and float(v["frame_rate_hz"]) > 1.0
     assert float(v["latency_ms_median"]) >= 0.0 and v["intrinsics"] == str(small.camera_file)
-    assert all(x["hardware_id"] == str(folder / "*.png") for x in d)
-    last = d[-1]
-    assert (
-        last["level"] == 3
-        and last["message"].startswith("no frame for ")
-        and "(camera ended)" in last["message"]
-    )
-    assert last["values"]["robots_missing"] == "[jetbot1, jetbot2]"
-    first_stale = next(x for x in d[d.index(warn[-1]) :] if x["level"] == 3)
-    assert float(first_stale["values"]["seconds_since_frame"]) > 0.8  # stale only once stale_after_s passed
+    assert v["stamp_source"] == "header"
+    assert all(x["hardware_id"] == f"{ns}/camera/image_raw" for x in d)
+    stale = [x for x in d if x["level"] == 3 and x["t"] > stopped_at]
+    assert stale, d
+    assert stale[0]["message"].startswith("no frame for ") and "(camera streaming)" in stale[0]["message"]
+    assert float(stale[0]["values"]["seconds_since_frame"]) > 0.8  # stale only once stale_after_s passed
+    assert stale[0]["values"]["robots_missing"] == "[jetbot1, jetbot2]"

@@ -321,37 +321,90 @@ class _TimedCapture:
         pass
 
 
+class _FakeClocks:
+    """A monotonic clock and a node clock 1.7e18 ns ahead of it; time passes only when told."""
+
+    def __init__(self) -> None:
+        self.mono = 10_000_000_000
+
+    def monotonic_ns(self) -> int:
+        return self.mono
+
+    def node_ns(self) -> int:
+        return self.mono + 1_700_000_000_000_000_000
+
+
+class _ClockedCapture:
+    """Exposes at the current time, then 30 ms pass (the transfer) before the frame is returned."""
+
+    def __init__(self, clocks: _FakeClocks, driver_stamps: bool) -> None:
+        self.clocks, self.driver_stamps = clocks, driver_stamps
+        self.exposed_node_ns: list[int] = []
+        self._pos_msec = 0.0
+
+    def isOpened(self) -> bool:  # OpenCV's spelling
+        return True
+
+    def read(self) -> tuple[bool, Any]:
+        self.clocks.mono += 3_000_000  # 3 ms since the last read returned
+        self.exposed_node_ns.append(self.clocks.node_ns())
+        self._pos_msec = self.clocks.mono / 1e6 if self.driver_stamps else 0.0
+        self.clocks.mono += 30_000_000  # the transfer
+        return True, np.zeros((4, 4), np.uint8)
+
+    def get(self, prop: int) -> float:
+        assert prop == cv2.CAP_PROP_POS_MSEC
+        return self._pos_msec
+
+    def release(self) -> None:
+        pass
+
+
 def test_device_stamps_are_the_capture_time() -> None:
-    cap = _TimedCapture(transfer_s=0.03, driver_stamps=True)
-    src = VideoCaptureSource(0, opener=lambda t: cap, clock=time.time_ns)
-    for _ in range(5):
-        before_read = time.time_ns()
+    clocks = _FakeClocks()
+    cap = _ClockedCapture(clocks, driver_stamps=True)
+    src = VideoCaptureSource(0, opener=lambda t: cap, clock=clocks.node_ns, monotonic_ns=clocks.monotonic_ns)
+    for _ in range(3):
         f = src.read(1.0)
         assert f is not None and f.stamp_source is StampSource.DRIVER
-        exposed_wall = cap.exposures[-1][0]
-        assert abs(f.stamp_ns - exposed_wall) < 2_000_000  # within 2 ms of the exposure
-        assert time.time_ns() - f.stamp_ns >= 25_000_000  # not the read time (30 ms later)
-        assert f.stamp_ns >= before_read
-    assert src.info()["stamp_source"] == "driver" and src.info()["driver_stamps"] == 5
+        assert f.stamp_ns == cap.exposed_node_ns[-1]  # not the read time, 30 ms later
+    assert src.info()["stamp_source"] == "driver" and src.info()["driver_stamps"] == 3
+    # the same with the real clocks: within a few ms of the exposure, well before the read returned
+    real = _TimedCapture(transfer_s=0.03, driver_stamps=True)
+    src = VideoCaptureSource(0, opener=lambda t: real, clock=time.time_ns)
+    for _ in range(3):
+        f = src.read(1.0)
+        returned = time.time_ns()
+        assert f is not None and f.stamp_source is StampSource.DRIVER
+        assert abs(f.stamp_ns - real.exposures[-1][0]) < 10_000_000
+        assert returned - f.stamp_ns >= 29_000_000
 
 
 def test_without_a_driver_timestamp_the_stated_latency_is_subtracted() -> None:
-    cap = _TimedCapture(transfer_s=0.03, driver_stamps=False)
+    clocks = _FakeClocks()
+    cap = _ClockedCapture(clocks, driver_stamps=False)
     timing = CaptureTiming(use_driver_timestamps=True, latency_s=0.03)
-    src = VideoCaptureSource(0, opener=lambda t: cap, clock=time.time_ns, timing=timing)
-    for _ in range(5):
+    src = VideoCaptureSource(
+        0, opener=lambda t: cap, clock=clocks.node_ns, monotonic_ns=clocks.monotonic_ns, timing=timing
+    )
+    for _ in range(3):
         f = src.read(1.0)
-        after = time.time_ns()
         assert f is not None and f.stamp_source is StampSource.READ_TIME
-        # the read time minus the 30 ms stated: the exposure, to the scheduler's accuracy
-        assert abs(f.stamp_ns - cap.exposures[-1][0]) < 5_000_000
-        assert after - f.stamp_ns >= 30_000_000
-    assert src.info()["read_time_stamps"] == 5 and src.info()["capture_latency_s"] == 0.03
+        assert f.stamp_ns == clocks.node_ns() - 30_000_000  # the read time minus the latency stated
+        assert f.stamp_ns == cap.exposed_node_ns[-1]  # = the exposure, as the stated latency is right
+    assert src.info()["read_time_stamps"] == 3 and src.info()["capture_latency_s"] == 0.03
     # driver timestamps switched off: the latency is used even when the driver has one
-    cap2 = _TimedCapture(transfer_s=0.0, driver_stamps=True)
-    off = VideoCaptureSource(0, opener=lambda t: cap2, timing=CaptureTiming(False, 0.05))
+    cap2 = _ClockedCapture(clocks, driver_stamps=True)
+    off = VideoCaptureSource(
+        0,
+        opener=lambda t: cap2,
+        clock=clocks.node_ns,
+        monotonic_ns=clocks.monotonic_ns,
+        timing=CaptureTiming(False, 0.05),
+    )
     f = off.read(1.0)
     assert f is not None and f.stamp_source is StampSource.READ_TIME
+    assert f.stamp_ns == clocks.node_ns() - 50_000_000
 
 
 def test_a_slow_consumer_gets_the_newest_frame_and_the_rest_are_dropped() -> None:
