@@ -349,6 +349,13 @@ def test_synthetic_camera_renders_ground_truth_and_keeps_its_stamps(
     assert got2 and all(stamp <= jetbot2_last + 200_000_000 for stamp, *_ in got2)
     final = [s for s in listener.status if s.get("stamp_ns") and s["stamp_ns"] > jetbot2_last + 200_000_000]
     assert final and all("jetbot2" in s["missing"] and "jetbot1" in s["seen"] for s in final)
+    # the synthetic camera says so: its intrinsics are the synthetic camera's, its stamps the truth's
+    framed = [s for s in listener.status if s.get("frame")]
+    assert all(
+        s["intrinsics"]["source"] == "synthetic" and s["source"]["kind"] == "synthetic" for s in framed
+    )
+    assert all(s["stamp_source"] == "ground_truth" for s in framed)
+    assert framed[-1]["intrinsics"]["file"] == str(small.camera_file)
 
 
 def test_disconnected_camera_is_reported_and_retried(ros: Any, small: Setup, tmp_path: Path) -> None:
