@@ -621,6 +621,7 @@ def test_diagnostics_warn_for_a_missing_robot_then_go_stale(
         "calibration_file": str(small.pose_file),
         "diagnostics_period_s": 0.25,
         "stale_after_s": 0.8,
+        "max_latency_ms": 60000.0,  # not what this test is about (a loaded machine can be slow)
     }
     pub = node.create_publisher(Image, f"{ns}/camera/image_raw", profile(IMAGE_QOS))
     enc, h, w, step, data = image_to_fields(small_renderer.render({"jetbot1": (0.3, 0.0, 0.0)}))
