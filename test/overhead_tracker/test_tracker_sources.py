@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import time
 from pathlib import Path
 from typing import Any
@@ -17,12 +18,16 @@ from overhead_tracker.rosimage import image_from_fields, image_to_fields
 from overhead_tracker.settings import ImageEffects
 from overhead_tracker.sources import (
     CameraState,
+    CaptureTiming,
     Frame,
+    FrameGrabber,
     ImageFolderSource,
     LatestFrameSlot,
     ReconnectSettings,
+    StampSource,
     SyntheticCamera,
     VideoCaptureSource,
+    driver_stamp_ns,
     read_image,
 )
 from overhead_tracker.status import RateMeter, RollingStats, frame_status
@@ -88,6 +93,9 @@ class _FakeCapture:
             return False, None
         self.left -= 1
         return True, np.zeros((4, 4, 3), np.uint8)
+
+    def get(self, prop: int) -> float:
+        return 0.0  # what OpenCV's V4L2 backend gives before the first frame, and most others always
 
     def release(self) -> None:
         self.released = True
@@ -268,3 +276,172 @@ def test_synthetic_frame_is_one_instant(small: Setup) -> None:
     assert snap is not None and snap[0] == 5_100_000_000
     j2 = snap[1]["jetbot2"]
     assert j2.x_m == pytest.approx(1.06) and j2.theta_rad == pytest.approx(0.2)
+
+
+# -- capture stamps and dropping -----------------------------------------------------------------------
+
+
+def test_driver_stamp_is_moved_onto_the_node_clock() -> None:
+    mono, wall = 5_000_000_000, 1_700_000_000_000_000_000
+    # exposed 40 ms before the read: stamped 40 ms before the read time on the node clock
+    assert driver_stamp_ns(4960.0, wall, mono, 1.0) == wall - 40_000_000
+    assert driver_stamp_ns(0.0, wall, mono, 1.0) is None  # OpenCV's value before a first frame
+    assert driver_stamp_ns(-1.0, wall, mono, 1.0) is None  # backends without the property
+    assert driver_stamp_ns(float("nan"), wall, mono, 1.0) is None
+    assert driver_stamp_ns(3000.0, wall, mono, 1.0) is None  # 2 s old: not this frame's
+    assert driver_stamp_ns(1.7e15, wall, mono, 1.0) is None  # a wall-clock timestamp: in the "future"
+
+
+class _TimedCapture:
+    """A camera that exposes a frame, then takes ``transfer_s`` to deliver it; its driver timestamps
+    the exposure on CLOCK_MONOTONIC (as V4L2 does) if ``driver_stamps``."""
+
+    def __init__(self, transfer_s: float, driver_stamps: bool, period_s: float = 0.0) -> None:
+        self.transfer_s, self.driver_stamps, self.period_s = transfer_s, driver_stamps, period_s
+        self.exposures: list[tuple[int, int]] = []  # (wall ns, monotonic ns) of each exposure
+        self._pos_msec = 0.0
+
+    def isOpened(self) -> bool:  # OpenCV's spelling
+        return True
+
+    def read(self) -> tuple[bool, Any]:
+        if self.period_s:
+            time.sleep(self.period_s)
+        self.exposures.append((time.time_ns(), time.monotonic_ns()))
+        time.sleep(self.transfer_s)
+        self._pos_msec = self.exposures[-1][1] / 1e6 if self.driver_stamps else 0.0
+        img = np.full((4, 4), len(self.exposures) % 256, np.uint8)
+        return True, img
+
+    def get(self, prop: int) -> float:
+        assert prop == cv2.CAP_PROP_POS_MSEC
+        return self._pos_msec
+
+    def release(self) -> None:
+        pass
+
+
+class _FakeClocks:
+    """A monotonic clock and a node clock 1.7e18 ns ahead of it; time passes only when told."""
+
+    def __init__(self) -> None:
+        self.mono = 10_000_000_000
+
+    def monotonic_ns(self) -> int:
+        return self.mono
+
+    def node_ns(self) -> int:
+        return self.mono + 1_700_000_000_000_000_000
+
+
+class _ClockedCapture:
+    """Exposes at the current time, then 30 ms pass (the transfer) before the frame is returned."""
+
+    def __init__(self, clocks: _FakeClocks, driver_stamps: bool) -> None:
+        self.clocks, self.driver_stamps = clocks, driver_stamps
+        self.exposed_node_ns: list[int] = []
+        self._pos_msec = 0.0
+
+    def isOpened(self) -> bool:  # OpenCV's spelling
+        return True
+
+    def read(self) -> tuple[bool, Any]:
+        self.clocks.mono += 3_000_000  # 3 ms since the last read returned
+        self.exposed_node_ns.append(self.clocks.node_ns())
+        self._pos_msec = self.clocks.mono / 1e6 if self.driver_stamps else 0.0
+        self.clocks.mono += 30_000_000  # the transfer
+        return True, np.zeros((4, 4), np.uint8)
+
+    def get(self, prop: int) -> float:
+        assert prop == cv2.CAP_PROP_POS_MSEC
+        return self._pos_msec
+
+    def release(self) -> None:
+        pass
+
+
+def test_device_stamps_are_the_capture_time() -> None:
+    clocks = _FakeClocks()
+    cap = _ClockedCapture(clocks, driver_stamps=True)
+    src = VideoCaptureSource(0, opener=lambda t: cap, clock=clocks.node_ns, monotonic_ns=clocks.monotonic_ns)
+    for _ in range(3):
+        f = src.read(1.0)
+        assert f is not None and f.stamp_source is StampSource.DRIVER
+        assert f.stamp_ns == cap.exposed_node_ns[-1]  # not the read time, 30 ms later
+    assert src.info()["stamp_source"] == "driver" and src.info()["driver_stamps"] == 3
+    # the same with the real clocks: within a few ms of the exposure, well before the read returned
+    real = _TimedCapture(transfer_s=0.03, driver_stamps=True)
+    src = VideoCaptureSource(0, opener=lambda t: real, clock=time.time_ns)
+    for _ in range(3):
+        f = src.read(1.0)
+        returned = time.time_ns()
+        assert f is not None and f.stamp_source is StampSource.DRIVER
+        assert abs(f.stamp_ns - real.exposures[-1][0]) < 10_000_000
+        assert returned - f.stamp_ns >= 29_000_000
+
+
+def test_without_a_driver_timestamp_the_stated_latency_is_subtracted() -> None:
+    clocks = _FakeClocks()
+    cap = _ClockedCapture(clocks, driver_stamps=False)
+    timing = CaptureTiming(use_driver_timestamps=True, latency_s=0.03)
+    src = VideoCaptureSource(
+        0, opener=lambda t: cap, clock=clocks.node_ns, monotonic_ns=clocks.monotonic_ns, timing=timing
+    )
+    for _ in range(3):
+        f = src.read(1.0)
+        assert f is not None and f.stamp_source is StampSource.READ_TIME
+        assert f.stamp_ns == clocks.node_ns() - 30_000_000  # the read time minus the latency stated
+        assert f.stamp_ns == cap.exposed_node_ns[-1]  # = the exposure, as the stated latency is right
+    assert src.info()["read_time_stamps"] == 3 and src.info()["capture_latency_s"] == 0.03
+    # driver timestamps switched off: the latency is used even when the driver has one
+    cap2 = _ClockedCapture(clocks, driver_stamps=True)
+    off = VideoCaptureSource(
+        0,
+        opener=lambda t: cap2,
+        clock=clocks.node_ns,
+        monotonic_ns=clocks.monotonic_ns,
+        timing=CaptureTiming(False, 0.05),
+    )
+    f = off.read(1.0)
+    assert f is not None and f.stamp_source is StampSource.READ_TIME
+    assert f.stamp_ns == clocks.node_ns() - 50_000_000
+
+
+def test_a_slow_consumer_gets_the_newest_frame_and_the_rest_are_dropped() -> None:
+    cap = _TimedCapture(transfer_s=0.0, driver_stamps=True, period_s=0.005)  # ~200 frames/s
+    grabber = FrameGrabber(VideoCaptureSource(0, opener=lambda t: cap, clock=time.time_ns), poll_s=0.05)
+    try:
+        got = []
+        for _ in range(8):
+            f = grabber.read(1.0)
+            assert f is not None
+            produced = len(cap.exposures)
+            index = int(f.image[0, 0]) if f.image is not None else -1
+            got.append((index, produced % 256, time.time_ns() - f.stamp_ns))
+            time.sleep(0.05)  # processing takes 10 camera frames
+        info = grabber.info()
+    finally:
+        grabber.close()
+    # each frame read is the newest there was (one frame may have come in since), never a queued one
+    for index, produced, age_ns in got[1:]:
+        assert (produced - index) % 256 <= 2, got
+        assert age_ns < 40_000_000, got  # a queue would make this grow by ~50 ms per read
+    indices = [i for i, _, _ in got]
+    assert all((b - a) % 256 >= 2 for a, b in itertools.pairwise(indices))  # frames were skipped
+    assert info["dropped"] >= 7 and info["grabbed"] >= info["dropped"] + 8
+    assert info["capture_rate_hz"] > 50.0 and info["kind"] == "device"
+
+
+def test_grabber_reports_the_source_state_and_closes_it(tmp_path: Path) -> None:
+    for i in range(2):
+        cv2.imwrite(str(tmp_path / f"{i}.png"), np.zeros((4, 4), np.uint8))
+    g = FrameGrabber(ImageFolderSource(str(tmp_path), rate_hz=50.0), poll_s=0.02)
+    try:
+        assert g.read(1.0) is not None
+        deadline = time.monotonic() + 2.0
+        while g.state is not CameraState.ENDED and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert g.state is CameraState.ENDED
+    finally:
+        g.close()
+    assert g.read(0.01) is None

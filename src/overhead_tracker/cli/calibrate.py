@@ -19,15 +19,17 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 import cv2
 
+from .._validate import check_writable
 from ..calibration import CalibrationResult, save_calibration, solve_camera_pose
 from ..detection import MarkerDetector, to_gray
-from ..exceptions import CalibrationError, ImageError, TrackerError
+from ..exceptions import CalibrationError, OutputError, TrackerError
 from ..inputs import load_inputs
 from ..overlay import draw_calibration
-from ..sources import read_image
+from ..sources import read_image, write_image
 
 PROG = "overhead-calibrate"
 
@@ -45,12 +47,19 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _write_overlay(path: str, image: object) -> None:
-    if not cv2.imwrite(path, image):  # type: ignore[call-overload]
-        raise ImageError(f"cannot write overlay {path}")
+def _write_overlay(path: str, image: Any) -> None:
+    write_image(path, image)
 
 
 def run(args: argparse.Namespace) -> int:
+    check_writable(args.out, "--out")
+    if args.overlay:
+        check_writable(args.overlay, "--overlay")
+        if not cv2.haveImageWriter(args.overlay):
+            suffix = Path(args.overlay).suffix or "no suffix"
+            raise OutputError(
+                f"cannot write --overlay {args.overlay}: {suffix!r} is not an image format (use .png)"
+            )
     inputs = load_inputs(args.camera, args.arena, None, None, args.settings)
     image = read_image(args.image)
     inputs.camera.check_image(image.shape, f"image {Path(args.image).name}")

@@ -25,7 +25,8 @@ import json
 import sys
 from pathlib import Path
 
-from ..exceptions import TrackerError
+from .._validate import check_writable
+from ..exceptions import OutputError, TrackerError
 from ..inputs import load_inputs
 from ..offline import track_files
 from ..sources import expand_images
@@ -56,11 +57,16 @@ def _offline_parser() -> argparse.ArgumentParser:
 def offline_main(argv: list[str]) -> int:
     args = _offline_parser().parse_args(argv)
     try:
+        check_writable(args.out, "--out")
         inputs = load_inputs(args.camera, args.arena, args.robots, args.calibration, args.settings)
         files = expand_images(args.images)
         n = missing = errors = 0
         out = Path(args.out)
-        with out.open("w") as fh:
+        try:
+            fh = out.open("w")
+        except OSError as ex:
+            raise OutputError(f"cannot write {out}: {ex.strerror or ex}") from None
+        with fh:
             for _, rec in track_files(files, inputs, args.track_windows):
                 fh.write(json.dumps(rec) + "\n")
                 n += 1
@@ -72,7 +78,7 @@ def offline_main(argv: list[str]) -> int:
         print(f"{PROG}: error: {ex}", file=sys.stderr)
         return 2
     except OSError as ex:
-        print(f"{PROG}: error: {ex}", file=sys.stderr)
+        print(f"{PROG}: error: {ex.filename or args.out}: {ex.strerror or ex}", file=sys.stderr)
         return 2
 
 
