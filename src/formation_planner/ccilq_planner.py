@@ -156,13 +156,14 @@ class CcilqPlanner(RecedingPlanner):
         scen = self.scenario
         x0 = poses_array(scen, poses).copy()
         R, N, dt = len(scen.robots), s.horizon, s.dt
+        if self.uncontrolled:
+            return self._controlled_plan(t, x0, t_start)
         lim = scen.limits
         radii = scen.radii
         cold = self.cold
         budget = Budget(t_start, s.cold_time_limit if cold else s.time_limit, s.deterministic)
         stats: dict[str, float] = {"cold": 1.0 if cold else 0.0}
         self.begin_replan(t)
-        stuck = self.observe_progress(t, x0)
         # --- nominal ---------------------------------------------------------------------------
         warm = self._warm
         if not cold and self.last_plan is not None and self.last_plan.ids == scen.ids:
@@ -178,6 +179,13 @@ class CcilqPlanner(RecedingPlanner):
         else:
             shift = 0
             nom_u, nom_x = guide_u, guide_x
+        # one batched guidance query: C1 targets along both candidates, remaining lengths of their ends
+        # and of the current positions
+        pts = np.concatenate([nom_x[:, 1:, :2], guide_x[:, 1:, :2], x0[:, None, :2]], axis=1)
+        tg, rem = self.targets_and_remaining(pts)
+        targets = tg[:, :N].copy()
+        rem_nom, rem_guide, rem_now = rem[:, N - 1], rem[:, 2 * N - 1], rem[:, 2 * N]
+        stuck = self.observe_progress(t, x0, rem_now)
         # --- clearances (hard: body + hard_margin, never stricter than the start; soft: the margin
         # profile at each state's time) ---------------------------------------------------------------
         clear = self.clearances(x0, dt * np.arange(1, N + 1))
@@ -186,12 +194,6 @@ class CcilqPlanner(RecedingPlanner):
             return self.recover(
                 t, x0, clear, "no progress: the reactive mode leads", t_start, stats, stuck=True
             )
-        # one batched guidance query: C1 targets along both candidates, remaining lengths of their ends
-        # and of the current positions
-        pts = np.concatenate([nom_x[:, 1:, :2], guide_x[:, 1:, :2], x0[:, None, :2]], axis=1)
-        tg, rem = self.targets_and_remaining(pts)
-        targets = tg[:, :N].copy()
-        rem_nom, rem_guide, rem_now = rem[:, N - 1], rem[:, 2 * N - 1], rem[:, 2 * N]
         if not cold:
             switched = self.switch_stuck(x0, nom_x, nom_u, guide_x, guide_u, rem_nom, rem_guide)
             targets[switched] = tg[switched, N : 2 * N]

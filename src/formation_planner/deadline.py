@@ -36,6 +36,7 @@ from collections.abc import Mapping, Sequence
 from multiprocessing.connection import Connection
 from typing import Any
 
+import numpy as np
 from numpy.typing import ArrayLike
 
 from .plan import Plan, PlanResult, PlanStatus
@@ -43,6 +44,7 @@ from .planner import make_planner
 from .receding import RecedingPlanner, poses_array
 from .scenario import Formation, Scenario
 from .settings import PlannerKind
+from .world import World
 
 #: Seconds a worker may take to start (imports of the solver stack) before a replan stops waiting.
 _START_TIMEOUT_S = 60.0
@@ -79,6 +81,10 @@ def _worker(conn: Any) -> None:
                 return
             if m[0] == "goals":
                 planner.set_goals(m[1], m[2])
+            elif m[0] == "world" and isinstance(planner, RecedingPlanner):
+                planner.set_world(m[1])
+            elif m[0] == "uncontrolled" and isinstance(planner, RecedingPlanner):
+                planner.set_uncontrolled(m[1])
             elif m[0] == "reset":
                 planner.reset()
             elif m[0] == "plan":
@@ -138,6 +144,8 @@ class DeadlinePlanner:
         self._seq = 0
         self._adopt: Plan | None = None
         self._goals: tuple[Mapping[str, Sequence[float]], Formation | None] | None = None
+        self._world: World | None = None
+        self._uncontrolled: dict[str, tuple[list[float], list[float]]] = {}
         self._proc: subprocess.Popen[bytes] | None = None
         self._conn: Any = None
         self._ready = False
@@ -166,6 +174,10 @@ class DeadlinePlanner:
         self._start()
         if self._goals is not None:
             self._send(("goals", *self._goals))
+        if self._world is not None:
+            self._send(("world", self._world))
+        if self._uncontrolled:
+            self._send(("uncontrolled", self._uncontrolled))
         return False
 
     def _send(self, msg: tuple[Any, ...]) -> bool:
@@ -203,6 +215,27 @@ class DeadlinePlanner:
         self.scenario = self.shadow.scenario
         self._goals = (dict(goals), formation)
         self._send(("goals", dict(goals), formation))
+
+    def set_world(self, world: World) -> None:
+        """The obstacles from the next replan on (both here and in the worker)."""
+        self.shadow.set_world(world)
+        self._world = world
+        self._send(("world", world))
+
+    def set_uncontrolled(self, bodies: Mapping[str, tuple[ArrayLike, ArrayLike]]) -> None:
+        """Robots that left their plans (see :meth:`RecedingPlanner.set_uncontrolled`)."""
+        plain = {
+            k: (
+                np.asarray(p, dtype=float).reshape(2).tolist(),
+                np.asarray(v, dtype=float).reshape(2).tolist(),
+            )
+            for k, (p, v) in bodies.items()
+        }
+        if plain == self._uncontrolled:
+            return
+        self.shadow.set_uncontrolled(plain)
+        self._uncontrolled = plain
+        self._send(("uncontrolled", plain))
 
     def reset(self) -> None:
         self.shadow.reset()

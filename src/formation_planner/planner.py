@@ -133,13 +133,14 @@ class MilpPlanner(RecedingPlanner):
         scen = self.scenario
         x0 = poses_array(scen, poses).copy()
         R, N, dt = len(scen.robots), s.horizon, s.dt
+        if self.uncontrolled:
+            return self._controlled_plan(t, x0, t_start)
         lim = scen.limits
         budget = Budget(t_start, s.time_limit, s.deterministic)
         stats: dict[str, float] = {}
         self.begin_replan(t)
         if self.world.moving:
             self._support_at(self.world_t)
-        stuck = self.observe_progress(t, x0)
         # --- nominal trajectory --------------------------------------------------------------------
         ref = self.reference(x0[:, :2], dt, N, s.ref_speed_fraction * lim.v_max)
         guide_x, guide_u = self.guided_rollout(x0, ref)
@@ -151,12 +152,14 @@ class MilpPlanner(RecedingPlanner):
             nom_u = prev_inputs
             nom_u[:, :, 0] = np.clip(nom_u[:, :, 0], lim.v_min, lim.v_max)
             nom_x = self.replay(x0, nom_u)
-            ends = np.stack([nom_x[:, -1, :2], guide_x[:, -1, :2]], axis=1)  # (R, 2, 2)
+            ends = np.stack([nom_x[:, -1, :2], guide_x[:, -1, :2], x0[:, :2]], axis=1)  # (R, 3, 2)
             rem = self.targets_and_remaining(ends)[1]
             switched = self.switch_stuck(x0, nom_x, nom_u, guide_x, guide_u, rem[:, 0], rem[:, 1])
             n_switch = int(np.sum(switched))
+            stuck = self.observe_progress(t, x0, rem[:, 2])
         else:
             nom_x, nom_u = guide_x, guide_u
+            stuck = self.observe_progress(t, x0)
         # --- clearances per segment (hard: the body and hard_margin, never stricter than the start;
         # soft: the margin profile at each segment's start time) -------------------------------------
         clear = self.clearances(x0, dt * np.arange(N), self._face_distance, self._pair_measure)

@@ -32,11 +32,13 @@ Entry points
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -50,7 +52,7 @@ from .reactive import ReactiveProblem, ReactiveResult, solve_reactive
 from .safety import Violation, check_plan
 from .scenario import Formation, Scenario
 from .settings import PlannerKind, RecedingSettings
-from .world import World
+from .world import World, disc_polygon
 
 FloatArray = NDArray[np.float64]
 Measure = Callable[[FloatArray], FloatArray]
@@ -266,6 +268,9 @@ class RecedingPlanner:
         #: Compute the reactive plan when the solver has no verified answer (False in a deadline
         #: worker, whose caller has its own: the answer is then a hold, INFEASIBLE, at once).
         self.recover_locally = True
+        # robots that do not follow their plans: id -> (position (2,), velocity (2,)) at set time
+        self.uncontrolled: dict[str, tuple[FloatArray, FloatArray]] = {}
+        self._sub: tuple[tuple[str, ...], RecedingPlanner] | None = None
 
     @property
     def dt(self) -> float:
@@ -316,6 +321,60 @@ class RecedingPlanner:
         self._anchor = None
         self._stuck_until = -math.inf
         self.detours.clear()
+        self._sub = None
+
+    # -- robots that do not follow their plans ------------------------------------------------------
+
+    def set_uncontrolled(self, bodies: Mapping[str, tuple[ArrayLike, ArrayLike]]) -> None:
+        """Robots that left their plans (a frozen driver, a robot pushed by hand): ``{id: (position,
+        velocity)}`` (m, m/s, measured now). From the next replan the others keep clear of each as of
+        a moving obstacle (its predicted motion, constant velocity) and it is sent a plan that holds
+        where it is; an empty mapping ends that."""
+        self.uncontrolled = {
+            str(k): (np.asarray(p, dtype=float).reshape(2), np.asarray(v, dtype=float).reshape(2))
+            for k, (p, v) in bodies.items()
+            if k in self.scenario.ids
+        }
+
+    def _controlled_plan(self, t: float, x0: FloatArray, t_start: float) -> PlanResult:
+        """A replan for the robots under control only (a planner of the same kind over them), with
+        each uncontrolled robot a moving disc (keep ``d_min`` between centres); the uncontrolled
+        robots hold."""
+        scen = self.scenario
+        keep = tuple(i for i in scen.ids if i not in self.uncontrolled)
+        idx = [scen.ids.index(i) for i in keep]
+        if self._sub is None or self._sub[0] != keep:
+            robots = tuple(r for r in scen.robots if r.id in keep)
+            leader = scen.formation.leader if scen.formation.leader in keep else keep[0]
+            lead = scen.robot(leader).goal
+            offsets = {r.id: (r.goal[0] - lead[0], r.goal[1] - lead[1]) for r in robots if r.id != leader}
+            sub_scen = dataclasses.replace(
+                scen, robots=robots, formation=Formation(leader, MappingProxyType(offsets))
+            )
+            self._sub = (keep, type(self)(sub_scen, self.settings))
+        sub = self._sub[1]
+        body = scen.d_min - float(np.min(scen.radii[idx]))  # disc radius: centre distance >= d_min
+        discs = []
+        vels = []
+        names = []
+        for rid, (pos, vel) in self.uncontrolled.items():
+            discs.append(disc_polygon(pos, body))
+            vels.append(vel)
+            names.append(f"uncontrolled robot {rid}")
+        base = self.world.at(t)
+        sub.set_world(base.with_obstacles(tuple(discs), np.array(vels).reshape(-1, 2), tuple(names)))
+        res = sub.plan(t, x0[idx])
+        N = res.plan.horizon
+        states = np.repeat(x0[:, None, :], N + 1, axis=1)
+        inputs = np.zeros((len(scen.ids), N, 2))
+        states[idx] = res.plan.states
+        inputs[idx] = res.plan.inputs
+        plan = Plan(scen.ids, res.plan.t0, res.plan.dt, states, inputs)
+        self.last_plan = plan
+        why = f"keeping clear of uncontrolled {sorted(self.uncontrolled)}: {res.message}"
+        return PlanResult(
+            res.status, plan, time.perf_counter() - t_start, why, res.objective, dict(res.stats)
+        )
 
     def reset(self) -> None:
         self.last_plan = None
@@ -576,13 +635,18 @@ class RecedingPlanner:
 
     # -- liveness ------------------------------------------------------------------------------
 
-    def observe_progress(self, t: float, x0: FloatArray) -> bool:
+    def observe_progress(self, t: float, x0: FloatArray, rem_now: FloatArray | None = None) -> bool:
         """Record the robots' remaining lengths to their goals at ``t``; True while the planner counts as
         stuck: no robot got ``progress_min`` closer to its goal than its best so far over
         ``progress_window`` while one is short of its goal (robots that jostle back and forth make no
-        progress by this measure)."""
+        progress by this measure). ``rem_now`` (R,), when the caller has it, are the lengths to the
+        goals in force (used as they are when no robot is on a detour)."""
         s = self.settings
-        rem = self.remaining(x0[:, :2], self.scenario.goals)
+        rem = (
+            rem_now
+            if rem_now is not None and not self.detours
+            else self.remaining(x0[:, :2], self.scenario.goals)
+        )
         self.release_detours(t, x0)
         if self._anchor is None or len(self._anchor) != len(rem):
             self._anchor, self._progress_t = rem.copy(), t
@@ -700,6 +764,11 @@ class RecedingPlanner:
 
     def on_stuck(self, plan: Plan) -> None:
         """Hook: the reactive mode leads with ``plan`` because the planner is stuck."""
+
+    def plan(self, t: float, poses: ArrayLike) -> PlanResult:
+        """Replan from ``poses`` (R, 3) measured at ``t`` (s); each planner assembles and solves its own
+        problem."""
+        raise NotImplementedError
 
     def recover(
         self,

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -38,6 +38,18 @@ from .scenario import Scenario
 from .settings import PlannerKind, SimSettings
 
 FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SimFault:
+    """Robot ``robot`` drives at ``(v, omega)`` (m/s, rad/s) from ``start`` to ``end`` (s), whatever
+    its plan and its safety filter say: a runaway robot, or one pushed by hand."""
+
+    robot: str
+    start: float
+    end: float = math.inf
+    v: float = 0.0
+    omega: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -80,6 +92,7 @@ class SimResult:
     wall_s: float
     barrier_steps: int = 0  # control steps in which the safety filter changed some robot's command
     steps: int = 0  # control steps simulated
+    uncontrolled_seen: tuple[str, ...] = ()  # robots the watch found not following their plans
 
     @property
     def solve_ms(self) -> FloatArray:
@@ -151,6 +164,8 @@ def simulate(
     gains: TrackingGains | None = None,
     progress: bool = False,
     on_replan: Callable[[ReplanRecord], None] | None = None,
+    faults: Sequence[SimFault] = (),
+    watch: bool | None = None,
 ) -> SimResult:
     """Run ``scenario`` closed loop to its goals (or its time limit).
 
@@ -169,8 +184,24 @@ def simulate(
         Show a progress bar on stderr when the run takes more than two seconds.
     on_replan : callable, optional
         Called with each :class:`ReplanRecord`.
+    faults : sequence of SimFault
+        Robots that stop following their plans for a while (a frozen driver, a robot pushed by hand).
+        With faults the run also watches every robot as the planner node does
+        (:class:`~formation_planner.ros.tracking.TrackingMonitor`) and tells the planner which robots
+        are uncontrolled (:meth:`~formation_planner.receding.RecedingPlanner.set_uncontrolled`).
+    watch : bool, optional
+        Watch the robots that way (default: when there are faults).
     """
     pl = planner if planner is not None else make_planner(scenario, kind)
+    monitor = None
+    if watch if watch is not None else bool(faults):
+        from .ros.tracking import TrackingMonitor  # pure (no ROS): the node's own watch
+
+        monitor = TrackingMonitor(scenario.ids)
+    fault_of: dict[int, list[SimFault]] = {}
+    for f in faults:
+        fault_of.setdefault(scenario.ids.index(f.robot), []).append(f)
+    unc_seen: set[str] = set()
     s = settings or scenario.sim
     g = gains or TrackingGains()
     lim = VelocityLimits(scenario.limits.v_max, scenario.limits.omega_max, scenario.limits.v_min)
@@ -205,8 +236,20 @@ def simulate(
         if i % steps_per_replan == 0:
             if scenario.dynamic and isinstance(pl, RecedingPlanner):
                 pl.set_world(scenario.world_at(t))  # what the camera and the obstacle topic would say
+            if monitor is not None and isinstance(pl, RecedingPlanner):
+                for r, rid in enumerate(scenario.ids):
+                    monitor.on_pose(rid, t, float(measured[r, 0]), float(measured[r, 1]))
+                monitor.evaluate(t)
+                vel = monitor.velocities()
+                unc_seen |= set(vel)
+                pl.set_uncontrolled(
+                    {rid: (measured[scenario.ids.index(rid), :2], v) for rid, v in vel.items()}
+                )
             res = pl.plan(t, measured)
             plan = res.plan
+            if monitor is not None:
+                for r, rid in enumerate(scenario.ids):
+                    monitor.on_plan(rid, plan.times, plan.states[r, :, :2], t)
             rec = ReplanRecord(t, res.solve_time_s * 1e3, res.status, res.message, res.plan, dict(res.stats))
             replans.append(rec)
             if on_replan is not None:
@@ -225,7 +268,11 @@ def simulate(
             measured, v, w, scenario.radii, world, others, lim.v_min, lim.v_max, s.barrier, own
         )
         barrier_steps += int(np.any(safe.modified))
-        v, w = safe.v, safe.omega
+        v, w = safe.v.copy(), safe.omega.copy()
+        for r, fs in fault_of.items():  # a robot out of control ignores its plan and its filter
+            for f in fs:
+                if f.start <= t < f.end:
+                    v[r], w[r] = f.v, f.omega
         state = integrate_exact(state, v, w, s.step)
         if s.process_noise > 0:
             state[:, :2] += (
@@ -256,6 +303,7 @@ def simulate(
         wall_s=time.perf_counter() - wall0,
         barrier_steps=barrier_steps,
         steps=i + 1,
+        uncontrolled_seen=tuple(sorted(unc_seen)),
     )
 
 

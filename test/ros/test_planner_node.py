@@ -100,14 +100,16 @@ def test_planner_node_waits_plans_with_pose_stamps_and_holds_for_a_stale_robot(p
         def seen() -> set[str]:
             return {s.replan["status"] for s in statuses(status) if s.replan is not None}
 
-        # some replan makes a new plan; others may fall back to it or hold (this node shares its
-        # interpreter with the test's threads, so its solves can overrun their time limit here)
-        wait_until(lambda: seen() & {"optimal", "feasible_within_limit"}, 10.0, "a new plan")
+        # the solver process answers within the deadline (until its imports are done, and whenever it is
+        # late on this loaded machine, the reactive mode's plan goes out instead: every replan publishes)
+        wait_until(lambda: seen() & {"optimal", "feasible_within_limit"}, 40.0, "a solver plan")
         st = statuses(status)[-1]
         assert st.goal is not None and st.goal["id"] == "tri" and st.goal["kind"] == "shape"
-        seen = seen()
-        assert seen <= {"optimal", "feasible_within_limit", "fallback", "infeasible"}, seen
+        assert "infeasible" not in seen()  # nothing ever forced every robot to hold
         assert st.solve_ms["count"] >= 3 and st.solve_ms["median"] > 0
+        # every replan is counted by its outcome, and late answers as deadline misses
+        assert sum(v for k, v in st.outcomes.items() if k != "deadline_miss") == st.solve_ms["count"]
+        assert st.outcomes.get("reactive", 0) >= st.outcomes["deadline_miss"]
         sent = set(feed.stamps)
         dt_ns = round(scen.planner.milp.dt * 1e9)
         for rid in scen.ids:
@@ -190,11 +192,13 @@ def test_planner_node_runs_ccilq_when_asked(probe: Probe):
         wait_until(lambda: all(len(p) >= 3 for p in plans.values()), 20.0, "plans for every robot")
         raw = json.loads(status[-1][1].data)
         assert raw["planner"] == "ccilq"
-        st = statuses(status)[-1]
-        assert st.replan is not None and st.replan["status"] in (
-            "optimal",
-            "feasible_within_limit",
-            "fallback",
+        wait_until(
+            lambda: any(
+                s.replan is not None and s.replan["status"] in ("optimal", "feasible_within_limit")
+                for s in statuses(status)
+            ),
+            40.0,
+            "a CCILQ plan (after the cold solve)",
         )
         dt, horizon = scen.planner.ccilq.dt, scen.planner.ccilq.horizon
         for _, msg in list(plans["jetbot1"]):

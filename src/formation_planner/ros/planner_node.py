@@ -263,6 +263,12 @@ class PlannerNode(Node):
             assert tick.poses is not None
             if tick.reset:
                 self.planner.reset()
+            keep_clear = getattr(self.planner, "set_uncontrolled", None)
+            if callable(keep_clear):  # the others keep clear of a robot that left its plan
+                ids = self.scenario.ids
+                keep_clear(
+                    {rid: (tick.poses[ids.index(rid), :2], vel) for rid, vel in tick.uncontrolled.items()}
+                )
             result = self.planner.plan(tick.t0, tick.poses)
             exact = tick.t0_ns if result.plan.t0 == tick.t0 else None
             if not self._publish_plan(result.plan, exact):
