@@ -20,6 +20,8 @@ topic                     type                             meaning
 ``/formation/estop``      std_msgs/Bool                    emergency stop: true stops every robot until
                                                            a false arrives (latched both ways)
 ``/diagnostics``          diagnostic_msgs/DiagnosticArray  every node's health at 1 Hz
+``/formation/world``      std_msgs/String (JSON)           arena, d_min, radii, obstacles for the drivers'
+                                                           safety filters (formation_msgs_py.world)
 ========================  ===============================  ==========================================
 
 QoS (see the ``*_QOS`` settings below; :mod:`formation_msgs_py.qos` builds the rclpy profiles): poses and
@@ -49,6 +51,7 @@ MARKERS_TOPIC = "/formation/markers"
 TRACKER_STATUS_TOPIC = "/tracker/status"
 TRACKER_IMAGE_TOPIC = "/tracker/image"
 ESTOP_TOPIC = "/formation/estop"
+WORLD_TOPIC = "/formation/world"
 DIAGNOSTICS_TOPIC = "/diagnostics"
 
 POSE = "pose"
@@ -104,6 +107,9 @@ IMAGE_QOS = QosSettings(depth=2, reliable=False, transient_local=False)
 #: Emergency stop: reliable and transient local on both sides, so a node that starts (or restarts)
 #: while a stop stands (its publisher is still running) sees it at once.
 ESTOP_QOS = QosSettings(depth=1, reliable=True, transient_local=True, latched_subscribers=True)
+#: The world of the safety filters (formation_msgs_py.world): latched both ways, a driver that starts
+#: late gets the newest one.
+WORLD_QOS = QosSettings(depth=1, reliable=True, transient_local=True, latched_subscribers=True)
 #: Diagnostics: the form every ROS driver uses (reliable, volatile, a short history).
 DIAGNOSTICS_QOS = QosSettings(depth=10, reliable=True, transient_local=False)
 
@@ -176,6 +182,7 @@ FORMATION_TOPICS: dict[str, tuple[str, QosSettings]] = {
     MARKERS_TOPIC: (MARKERS_TYPE, MARKERS_QOS),
     TRACKER_STATUS_TOPIC: (STRING_TYPE, STATUS_QOS),
     ESTOP_TOPIC: (BOOL_TYPE, ESTOP_QOS),
+    WORLD_TOPIC: (STRING_TYPE, WORLD_QOS),
     DIAGNOSTICS_TOPIC: (DIAGNOSTICS_TYPE, DIAGNOSTICS_QOS),
 }
 

@@ -179,6 +179,13 @@ class Scenario:
     def motion(self, k: int) -> ObstacleMotion:
         return self.obstacle_motion[k] if self.obstacle_motion else ObstacleMotion()
 
+    def static_world(self) -> World:
+        """The obstacles that never move and are always there (what a planner node starts from: the
+        others arrive on the obstacle topic, stamped)."""
+        keep = [k for k in range(len(self.obstacles)) if self.motion(k) == ObstacleMotion()]
+        names = tuple(self.obstacle_names[k] if self.obstacle_names else f"obstacle {k}" for k in keep)
+        return World(tuple(self.obstacles[k] for k in keep), np.zeros((len(keep), 2)), 0.0, names)
+
     def world_at(self, t: float) -> World:
         """The obstacles that exist at ``t`` (the scenario's clock, s), where they are then."""
         keep = [k for k in range(len(self.obstacles)) if self.motion(k).exists(t)]

@@ -7,6 +7,11 @@ safety gate says so, else the tracking controller's command towards the plan's r
 Latency compensation: a pose is stamped when it was captured; with ``latency_compensation`` the pose is
 predicted forward to ``now`` by integrating the commands this driver sent since the capture (exact arcs
 of the unicycle), so the controller compares the reference at ``now`` with where the robot is now.
+
+Safety filter: once the world is known (:meth:`DriverCore.on_world`, from ``/formation/world``), every
+tracking command passes :func:`jetbot_driver.barrier.filter_commands` against the obstacles (where they
+are now), the walls and the other robots (:meth:`DriverCore.on_neighbour_pose`: their newest poses
+predicted to now at their measured velocities), whatever the plan says.
 """
 
 from __future__ import annotations
@@ -14,13 +19,18 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .barrier import BarrierWorld, Bound, Discs, ccw, estimate_velocity, filter_commands
 from .controller import reference_at, tracking_command
 from .safety import StopReason, safety_gate
 from .settings import DriverSettings
+
+if TYPE_CHECKING:
+    from formation_msgs_py.world import WorldInfo
 
 FloatArray = NDArray[np.float64]
 
@@ -83,6 +93,11 @@ class DriverCore:
         self.starting = False  # not known yet whether an e-stop stands
         self.last: DriverCommand = DriverCommand(0.0, 0.0, StopReason.NO_POSE)
         self._sent: deque[tuple[float, float, float]] = deque(maxlen=_HISTORY)
+        # the safety filter's world: (radius, d_min, arena, obstacles (vertices, velocity), t_ref)
+        self.robot_id = ""
+        self.world: WorldInfo | None = None
+        self.neighbours: dict[str, deque[tuple[float, float, float]]] = {}
+        self.filter_bound: str | None = None  # what limited the last command (None: nothing)
 
     def on_pose(self, x: float, y: float, theta: float, stamp: float, received: float) -> None:
         """A measured pose captured at ``stamp`` that arrived at ``received`` (s). Older poses than the
@@ -103,6 +118,64 @@ class DriverCore:
         self.plan_inputs = np.asarray(inputs, dtype=float)
         self.plan_stamp = stamp
         self.plan_received = received
+
+    def on_world(self, info: WorldInfo, robot_id: str) -> None:
+        """The world of the safety filter (``/formation/world``) for this robot."""
+        self.world = info
+        self.robot_id = robot_id
+        for rid in list(self.neighbours):
+            if rid not in info.robots:
+                del self.neighbours[rid]
+
+    def on_neighbour_pose(self, robot_id: str, x: float, y: float, stamp: float) -> None:
+        """Another robot's measured position at ``stamp`` (s)."""
+        if robot_id == self.robot_id:
+            return
+        q = self.neighbours.setdefault(robot_id, deque(maxlen=64))
+        if q and stamp <= q[-1][0]:
+            return
+        q.append((stamp, x, y))
+
+    def _filter(self, pose: FloatArray, v: float, w: float, now: float) -> tuple[float, float]:
+        """The safety filter on the command ``(v, w)`` at ``pose`` (``now``, s)."""
+        info = self.world
+        if info is None or not self.settings.barrier.enabled or self.robot_id not in info.robots:
+            self.filter_bound = None
+            return v, w
+        win = self.settings.neighbour_window_s
+        pos, vel = [], []
+        for q in self.neighbours.values():
+            if not q:
+                continue
+            t_last, x, y = q[-1]
+            recent = [r for r in q if r[0] >= t_last - win]
+            ve = estimate_velocity([r[0] for r in recent], [(r[1], r[2]) for r in recent])
+            age = now - t_last
+            if age > self.settings.timeouts.pose_timeout_s:
+                ve = np.zeros(2)  # a silent neighbour: where it was last seen
+                age = 0.0
+            pos.append((x + ve[0] * max(age, 0.0), y + ve[1] * max(age, 0.0)))
+            vel.append(ve)
+        tau = now - info.t_ref
+        polys = tuple(ccw(np.asarray(vs, dtype=float) + tau * np.asarray(vl)) for _, vs, vl in info.obstacles)
+        vels = np.array([vl for _, _, vl in info.obstacles], dtype=float).reshape(-1, 2)
+        world = BarrierWorld(polys, info.arena, info.d_min, vels if np.any(vels != 0.0) else None)
+        others = Discs.robots(np.array(pos).reshape(-1, 2), np.array(vel).reshape(-1, 2), info.d_min)
+        lim = self.settings.limits
+        res = filter_commands(
+            pose[None, :],
+            [v],
+            [w],
+            [info.robots[self.robot_id]],
+            world,
+            others,
+            lim.v_min,
+            lim.v_max,
+            self.settings.barrier,
+        )
+        b = int(res.bound[0])
+        self.filter_bound = None if b == int(Bound.NONE) else Bound(b).name.lower()
+        return float(res.v[0]), float(res.omega[0])
 
     def gate(self, now: float) -> StopReason | None:
         if self.shutting_down:
@@ -149,6 +222,7 @@ class DriverCore:
             assert pose is not None
             ref, v_ref, w_ref = reference_at(self.plan_times, self.plan_states, self.plan_inputs, now)
             v, w = tracking_command(pose, ref, v_ref, w_ref, self.settings.gains, self.settings.limits)
+            v, w = self._filter(pose, v, w, now)
             cmd = DriverCommand(v, w, None)
         self._sent.append((now, cmd.v, cmd.omega))
         self.last = cmd
@@ -167,5 +241,7 @@ class DriverCore:
             if self.plan_times is None
             else round(float(self.plan_times[-1]) - now, 3),
             "estop": self.estop,
+            "filter": self.filter_bound,
+            "world": self.world is not None,
             "stamp": round(now, 6),
         }

@@ -16,16 +16,18 @@ topic                  type                             direction
 ``/diagnostics``       diagnostic_msgs/DiagnosticArray  published every ``diagnostics_period_s``
 =====================  ===============================  =============================================
 
-Every control tick: :meth:`jetbot_driver.core.DriverCore.step` (safety gate, then tracking), publish the
-command. The driver does not write to the motors: ``jetbot-motors`` turns ``cmd_vel`` into throttles
-(and zeroes them when the commands stop). An e-stop ``true`` makes the driver publish zero at once
-(from the e-stop callback, not at the next tick) and at every tick until a ``false`` arrives; it then
-follows its plan again. On shutdown (SIGINT, SIGTERM, or the executor stopping) the node publishes
-zero velocity before it is destroyed (:meth:`DriverNode.on_shutdown`).
+Every control tick: :meth:`jetbot_driver.core.DriverCore.step` (safety gate, tracking, then the
+control-barrier safety filter against the world's obstacles and walls and the other robots' newest
+poses), publish the command. The driver does not write to the motors: ``jetbot-motors`` turns
+``cmd_vel`` into throttles (and zeroes them when the commands stop). An e-stop ``true`` makes the
+driver publish zero at once (from the e-stop callback, not at the next tick) and at every tick until a
+``false`` arrives; it then follows its plan again. On shutdown (SIGINT, SIGTERM, or the executor
+stopping) the node publishes zero velocity before it is destroyed (:meth:`DriverNode.on_shutdown`).
 """
 
 from __future__ import annotations
 
+import functools
 import json
 import threading
 import time
@@ -46,6 +48,7 @@ from formation_msgs_py.convert import (
 )
 from formation_msgs_py.qos import profile
 from formation_msgs_py.runtime import declare_settings
+from formation_msgs_py.world import WorldError, world_from_json
 
 from .backends import DriverError
 from .core import DriverCommand, DriverCore
@@ -114,6 +117,10 @@ class DriverNode(Node):
         self.create_subscription(
             Bool, names.ESTOP_TOPIC, self._on_estop, profile(names.subscription_qos(names.ESTOP_QOS))
         )
+        self.create_subscription(
+            String, names.WORLD_TOPIC, self._on_world, profile(names.subscription_qos(names.WORLD_QOS))
+        )
+        self._neighbour_subs: dict[str, Any] = {}
         self._diag_pub = self.create_publisher(
             DiagnosticArray, names.DIAGNOSTICS_TOPIC, profile(names.DIAGNOSTICS_QOS)
         )
@@ -163,6 +170,31 @@ class DriverNode(Node):
         stamp = stamp_to_seconds(msg.header.stamp)
         with self._lock:
             self.core.on_plan(times, states, inputs, stamp if stamp > 0 else now, now)
+
+    def _on_world(self, msg: Any) -> None:
+        from geometry_msgs.msg import PoseStamped
+
+        try:
+            info = world_from_json(str(msg.data))
+        except WorldError as ex:
+            self.get_logger().warning(f"ignoring {names.WORLD_TOPIC}: {ex}", throttle_duration_sec=5.0)
+            return
+        with self._lock:
+            self.core.on_world(info, self._robot)
+        qos = profile(names.subscription_qos(names.POSE_QOS))
+        for rid in info.robots:
+            if rid != self._robot and rid not in self._neighbour_subs:
+                self._neighbour_subs[rid] = self.create_subscription(
+                    PoseStamped, names.pose_topic(rid), functools.partial(self._on_neighbour, rid), qos
+                )
+
+    def _on_neighbour(self, robot_id: str, msg: Any) -> None:
+        try:
+            x, y, _th, stamp = pose_from_msg(msg)
+        except ConversionError:
+            return
+        with self._lock:
+            self.core.on_neighbour_pose(robot_id, x, y, stamp if stamp > 0 else self.now_s())
 
     def _on_estop(self, msg: Any) -> None:
         engaged = bool(msg.data)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from .barrier import BarrierSettings
 from .controller import TrackingGains, VelocityLimits
 from .motor_settings import BACKENDS, MotorSettings, MotorsNodeSettings
 from .safety import Timeouts
@@ -50,6 +51,11 @@ class DriverSettings:
         After start the driver commands zero until it knows whether an e-stop stands: until the first
         e-stop message, at least ``startup_hold_s``, and up to ``estop_wait_s`` while an e-stop
         publisher is known whose latched message has not arrived (as ``jetbot-motors``), s.
+    barrier : BarrierSettings
+        The control-barrier safety filter on every command (:mod:`jetbot_driver.barrier`): against the
+        obstacles and walls of ``/formation/world`` and the other robots, from their own pose topics.
+    neighbour_window_s : float
+        Span of the other robots' poses over which their velocities are estimated, s.
     """
 
     control_rate_hz: float = field(default=20.0, metadata={"gt": 0.0, "le": 1000.0})
@@ -63,3 +69,5 @@ class DriverSettings:
     diagnostics_period_s: float = field(default=1.0, metadata={"gt": 0.0})
     startup_hold_s: float = field(default=MotorsNodeSettings.startup_hold_s, metadata={"ge": 0.0, "le": 10.0})
     estop_wait_s: float = field(default=MotorsNodeSettings.estop_wait_s, metadata={"ge": 0.0, "le": 60.0})
+    barrier: BarrierSettings = field(default_factory=BarrierSettings)
+    neighbour_window_s: float = field(default=0.3, metadata={"gt": 0.0, "le": 5.0})

@@ -117,3 +117,61 @@ def test_a_one_pose_plan_that_is_already_due_stops_at_once():
     core.on_plan(np.array([1.0]), np.array([[0.2, 0.0, 0.0]]), np.zeros((0, 2)), stamp=1.0, received=1.01)
     c = core.step(1.01)
     assert (c.v, c.omega, c.reason) == (0.0, 0.0, StopReason.PLAN_FINISHED)
+
+
+def _world(obstacles=()):
+    from formation_msgs_py.world import WorldInfo
+
+    return WorldInfo(0.0, (-5.0, 5.0, -5.0, 5.0), 0.2, {"me": 0.08, "other": 0.08}, tuple(obstacles))
+
+
+def test_the_safety_filter_stops_the_robot_short_of_a_robot_its_plan_drives_into():
+    """The plan goes straight through a robot parked 1 m ahead: the driver stops short of it; without
+    the world (no filter) the same plan is followed into it."""
+    for with_world in (True, False):
+        core = DriverCore(DriverSettings())
+        core.starting = False
+        if with_world:
+            core.on_world(_world(), "me")
+        x = np.zeros((1, 3))
+        plan = line_plan(0.0, v=0.25, n=80)
+        t, closest = 0.0, math.inf
+        last_plan = -math.inf
+        while t < 8.0:
+            if t - last_plan >= 0.5:
+                core.on_plan(*plan, stamp=t, received=t)
+                last_plan = t
+            core.on_pose(*x[0], stamp=t, received=t)
+            core.on_neighbour_pose("other", 1.0, 0.0, t)
+            c = core.step(t)
+            x = integrate_exact(x, np.array([c.v]), np.array([c.omega]), 0.05)
+            closest = min(closest, 1.0 - float(x[0, 0]))
+            t += 0.05
+        if with_world:
+            assert 0.2 - 1e-3 <= closest < 0.22, closest  # stopped just short of d_min
+            assert core.status(t)["filter"] == "robot"
+        else:
+            assert closest < 0.0  # drove through it
+
+
+def test_the_safety_filter_keeps_clear_of_an_obstacle_moving_into_the_path():
+    """A box moving at 0.15 m/s across the straight plan: never inside it (body clearance >= 0)."""
+    box = ("box", ((0.8, -1.3), (1.2, -1.3), (1.2, -0.9), (0.8, -0.9)), (0.0, 0.15))
+    core = DriverCore(DriverSettings())
+    core.starting = False
+    core.on_world(_world([box]), "me")
+    x = np.zeros((1, 3))
+    plan = line_plan(0.0, v=0.25, n=120)
+    t, worst = 0.0, math.inf
+    while t < 12.0:
+        if round(t / 0.05) % 10 == 0:
+            core.on_plan(*plan, stamp=t, received=t)
+        core.on_pose(*x[0], stamp=t, received=t)
+        c = core.step(t)
+        x = integrate_exact(x, np.array([c.v]), np.array([c.omega]), 0.05)
+        t += 0.05
+        y0 = -1.3 + 0.15 * t  # the box's bottom edge now
+        dx = max(0.8 - x[0, 0], 0.0, x[0, 0] - 1.2)
+        dy = max(y0 - x[0, 1], 0.0, x[0, 1] - (y0 + 0.4))
+        worst = min(worst, math.hypot(dx, dy) - 0.08 if dx or dy else -1.0)
+    assert worst >= -1e-3, worst

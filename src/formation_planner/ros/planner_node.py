@@ -75,10 +75,12 @@ from formation_msgs_py.convert import (
 )
 from formation_msgs_py.qos import profile
 from formation_msgs_py.runtime import declare_settings
+from formation_msgs_py.world import WorldInfo, world_to_json
 
 from ..deadline import DeadlinePlanner
 from ..planner import Planner, make_planner
 from ..scenario import Scenario, load_scenario
+from ..world import World
 from .goal_state import GoalStateError, goal_state_path, load_goal_state, save_goal_state
 from .settings import PlannerNodeSettings, resolve_config_path
 from .supervisor import Action, PoseSample, Supervisor, Tick
@@ -106,6 +108,21 @@ def configured_scenario(settings: PlannerNodeSettings) -> Scenario:
         block.validate(f"planner.{kind} (ROS parameter overrides)")
         scen = dataclasses.replace(scen, planner=dataclasses.replace(scen.planner, **{kind: block}))
     return scen
+
+
+def world_info(scenario: Scenario, world: World) -> WorldInfo:
+    """The ``/formation/world`` content for ``scenario``'s robots and arena and ``world``'s obstacles."""
+    a = scenario.arena
+    return WorldInfo(
+        t_ref=world.t_ref,
+        arena=(a.x_min, a.x_max, a.y_min, a.y_max),
+        d_min=scenario.d_min,
+        robots={r.id: r.radius for r in scenario.robots},
+        obstacles=tuple(
+            (n, tuple((float(x), float(y)) for x, y in p.vertices), (float(v[0]), float(v[1])))
+            for n, p, v in zip(world.names, world.polygons, world.velocities, strict=True)
+        ),
+    )
 
 
 class PlannerNode(Node):
@@ -157,6 +174,10 @@ class PlannerNode(Node):
         self._status_pub = self.create_publisher(
             String, names.relative(names.STATUS_TOPIC), profile(names.STATUS_QOS)
         )
+        self._world_pub = self.create_publisher(
+            String, names.relative(names.WORLD_TOPIC), profile(names.WORLD_QOS)
+        )
+        self.publish_world(scen.static_world())
         self._markers_pub = self.create_publisher(
             MarkerArray, names.relative(names.MARKERS_TOPIC), profile(names.MARKERS_QOS)
         )
@@ -290,6 +311,10 @@ class PlannerNode(Node):
             with self._lock:
                 specs = self.supervisor.markers()
             self._markers_pub.publish(markers_to_msg(specs, int(now * 1e9)))
+
+    def publish_world(self, world: World) -> None:
+        """Tell every driver's safety filter the obstacles (latched on ``/formation/world``)."""
+        self._world_pub.publish(string_msg(world_to_json(world_info(self.scenario, world))))
 
     def _publish_plan(self, plan: Any, t0_ns: int | None = None, last: bool = False) -> bool:
         """Publish one Path per robot; ``t0_ns`` is the exact first stamp (the pose stamp a new plan was
