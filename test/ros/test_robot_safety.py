@@ -286,7 +286,9 @@ def test_the_estop_stops_every_robot_with_the_planner_dead_and_a_restarted_plann
     wait_until(
         lambda: all(lab.driver_reason(r) == "plan_stale" for r in IDS), PLAN_TIMEOUT + 3.0, "plan_stale"
     )
-    # a new planner resumes the goal from its state file and the robots drive on
+    # a new planner resumes the goal from its state file and the robots drive on (the goal's publisher
+    # is gone, as a `formation-goal` that sent it and exited: no latched goal reaches the new planner)
+    lab.probe.node.destroy_publisher(lab.goal_pub)
     n = len(lab.status)
     lab.start_planner("planner2")
     wait_until(
