@@ -316,3 +316,25 @@ class Router:
         return self.paths(
             np.asarray(start, dtype=float).reshape(1, 2), np.asarray(goal, dtype=float).reshape(1, 2)
         )[0]
+
+
+def path_lengths(
+    obstacles: Sequence[ConvexPolygon],
+    arena: Arena,
+    starts: ArrayLike,
+    radii: ArrayLike,
+    slots: ArrayLike,
+    margin: float = 0.02,
+) -> FloatArray:
+    """Shortest obstacle-free path lengths (n, m) from each start (n, 2) to each slot (m, 2), m, for a
+    disc of each start's radius (n,) plus ``margin`` (``inf`` where a slot cannot be reached)."""
+    S = np.atleast_2d(np.asarray(starts, dtype=float))
+    Q = np.atleast_2d(np.asarray(slots, dtype=float))
+    rad = np.broadcast_to(np.asarray(radii, dtype=float), (len(S),))
+    out = np.empty((len(S), len(Q)))
+    for r in np.unique(rad):
+        router = Router(obstacles, arena, float(r) + margin)
+        rows = np.flatnonzero(rad == r)
+        for j, q in enumerate(Q):
+            out[rows, j] = router.geodesic(S[rows], q)
+    return out

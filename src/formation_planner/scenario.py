@@ -371,9 +371,14 @@ def _check_formation_ids(f: Formation, ids: Sequence[str], where: str) -> None:
 
 
 def _parse_formation(
-    d: Any, robots: list[dict[str, Any]], where: str = "formation"
+    d: Any,
+    robots: list[dict[str, Any]],
+    where: str = "formation",
+    obstacles: tuple[ConvexPolygon, ...] = (),
+    arena: Arena | None = None,
 ) -> tuple[Formation, dict[str, tuple[float, float]]]:
-    """Returns the formation and goals for robots that had none (from a named shape)."""
+    """Returns the formation and goals for robots that had none (from a named shape: slots assigned by
+    the obstacle-aware path lengths from the starts when the arena is given)."""
     ids = [r["id"] for r in robots]
     if d is None:
         d = {}
@@ -431,7 +436,13 @@ def _parse_formation(
                 raise ScenarioError(
                     f"robots {missing_goal} have no goal: with a shape, give every robot a goal or none"
                 )
-            assign = assign_slots(starts, slots)
+            lengths = None
+            if arena is not None and obstacles:
+                from .guide import path_lengths  # (guide needs the scenario module's Arena)
+
+                radii = np.array([r["radius"] for r in robots], dtype=float)
+                lengths = path_lengths(obstacles, arena, starts, radii, slots)
+            assign = assign_slots(starts, slots, lengths)
             for r, k in zip(robots, assign, strict=True):
                 new_goals[r["id"]] = (float(slots[k][0]), float(slots[k][1]))
             goals = np.array([new_goals[i] for i in ids])
@@ -507,7 +518,7 @@ def scenario_from_dict(data: Mapping[str, Any], default_name: str = "scenario") 
             f"d_min {d_min} m is below two robot radii ({radii[0]} + {radii[1]} = {radii[0] + radii[1]} m): "
             "robot bodies could overlap"
         )
-    formation, new_goals = _parse_formation(data.get("formation"), robots)
+    formation, new_goals = _parse_formation(data.get("formation"), robots, "formation", obstacles, arena)
     for r in robots:
         if r["goal"] is None:
             r["goal"] = new_goals[r["id"]]

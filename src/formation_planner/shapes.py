@@ -105,7 +105,9 @@ def formation_slots(
     return np.asarray(c + off @ R.T)
 
 
-def assign_slots(positions: ArrayLike, slots: ArrayLike) -> NDArray[np.int64]:
+def assign_slots(
+    positions: ArrayLike, slots: ArrayLike, lengths: ArrayLike | None = None
+) -> NDArray[np.int64]:
     """Index of the slot for each robot, minimising the total squared distance travelled.
 
     Parameters
@@ -114,6 +116,10 @@ def assign_slots(positions: ArrayLike, slots: ArrayLike) -> NDArray[np.int64]:
         Current robot positions, metres.
     slots : array_like, shape (n, 2)
         Slot positions, metres.
+    lengths : array_like, shape (n, n), optional
+        Travel from robot ``i`` to slot ``j``, m (the obstacle-aware shortest-path lengths of
+        :func:`formation_planner.guide.path_lengths`); default: the straight-line distance. An
+        unreachable slot may be given as ``inf``.
 
     Returns
     -------
@@ -126,7 +132,15 @@ def assign_slots(positions: ArrayLike, slots: ArrayLike) -> NDArray[np.int64]:
     q = np.asarray(slots, dtype=float)
     if p.shape != q.shape or p.ndim != 2 or p.shape[1] != 2:
         raise ScenarioError(f"positions {p.shape} and slots {q.shape} must both have shape (n, 2)")
-    cost = np.sum((p[:, None, :] - q[None, :, :]) ** 2, axis=2)
+    if lengths is None:
+        cost = np.sum((p[:, None, :] - q[None, :, :]) ** 2, axis=2)
+    else:
+        L = np.asarray(lengths, dtype=float)
+        if L.shape != (len(p), len(q)):
+            raise ScenarioError(f"lengths must have shape ({len(p)}, {len(q)}), got {L.shape}")
+        finite = L[np.isfinite(L)]
+        big = 1e3 * (1.0 + float(finite.max()) if finite.size else 1.0) ** 2
+        cost = np.where(np.isfinite(L), L * L, big)  # an unreachable slot only as a last resort
     rows, cols = linear_sum_assignment(cost)
     out = np.empty(len(p), dtype=np.int64)
     out[rows] = cols

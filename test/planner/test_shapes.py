@@ -63,3 +63,49 @@ def test_assignment_minimises_total_squared_travel() -> None:
         key=lambda p: sum(((pos[i] - slots[p[i]]) ** 2).sum() for i in range(3)),
     )
     assert list(a) == list(best)
+
+
+def test_shape_slots_are_assigned_by_path_lengths_around_obstacles() -> None:
+    """A wall from the floor's top edge down to y = -1 splits the robots: the straight-line assignment
+    sends each robot to the slot across the wall (1 m away, but 4+ m round its end); the path-length
+    assignment keeps each on its own side (2.3 m, straight)."""
+    from formation_planner.guide import path_lengths
+    from formation_planner.scenario import scenario_from_dict
+
+    wall = [[-0.1, -1.0], [0.1, -1.0], [0.1, 1.5], [-0.1, 1.5]]
+    starts = np.array([[-0.5, 1.0], [0.5, -1.3]])
+    slots = np.array([[0.5, 1.0], [-0.5, -1.3]])
+    assert assign_slots(starts, slots).tolist() == [0, 1]  # straight line: across the wall
+    sc = scenario_from_dict(
+        {
+            "arena": {"x": [-2.0, 2.0], "y": [-1.5, 1.5]},
+            "robots": [{"id": "a", "radius": 0.08, "start": [-0.5, 1.0, 0.0], "goal": [-1.5, 0.0]}],
+            "obstacles": [{"vertices": wall}],
+        }
+    )
+    L = path_lengths(sc.obstacles, sc.arena, starts, [0.08, 0.08], slots)
+    assert L[0, 1] == pytest.approx(2.3, abs=1e-6) and L[1, 0] == pytest.approx(2.3, abs=1e-6)
+    assert L[0, 0] > 4.0 and L[1, 1] == pytest.approx(1.0, abs=1e-6)
+    assert assign_slots(starts, slots, L).tolist() == [1, 0]
+    # the same through a scenario file's named shape: the slots of a 2-robot line through both points
+    gap = slots[0] - slots[1]
+    lateral = math.atan2(gap[1], gap[0])
+    shaped = scenario_from_dict(
+        {
+            "arena": {"x": [-2.0, 2.0], "y": [-1.5, 1.5]},
+            "robots": [
+                {"id": "a", "radius": 0.08, "start": [-0.5, 1.0, 0.0]},
+                {"id": "b", "radius": 0.08, "start": [0.5, -1.3, 0.0]},
+            ],
+            "obstacles": [{"vertices": wall}],
+            "formation": {
+                "leader": "a",
+                "shape": "line",
+                "spacing": float(np.linalg.norm(gap)),
+                "heading": lateral - math.pi / 2,
+                "centre": list((slots[0] + slots[1]) / 2),
+            },
+        }
+    )
+    assert shaped.robot("a").goal == pytest.approx((-0.5, -1.3), abs=1e-9)
+    assert shaped.robot("b").goal == pytest.approx((0.5, 1.0), abs=1e-9)

@@ -22,6 +22,7 @@ import numpy as np
 from formation_msgs_py.goal import GoalError, GoalRequest, parse_goal
 
 from ..exceptions import FormationError
+from ..guide import path_lengths
 from ..scenario import Formation, Scenario
 from ..shapes import assign_slots, formation_slots
 
@@ -95,7 +96,10 @@ def resolve_goal(
             slots = formation_slots(req.shape, len(ids), req.spacing, req.centre, heading)
         except FormationError as ex:
             raise GoalError(str(ex)) from None
-        assign = assign_slots(starts, slots)
+        # slots by the obstacle-aware path lengths: nobody is sent the long way round an obstacle
+        radii = np.array([scen.robot(i).radius for i in ids])
+        lengths = path_lengths(scen.obstacles, scen.arena, starts, radii, slots) if scen.obstacles else None
+        assign = assign_slots(starts, slots, lengths)
         goals = {rid: (float(slots[k][0]), float(slots[k][1])) for rid, k in zip(ids, assign, strict=True)}
     merged = {r.id: goals.get(r.id, (float(r.goal[0]), float(r.goal[1]))) for r in scen.robots}
     lg = merged[leader]
