@@ -271,4 +271,6 @@ class CcilqPlanner(RecedingPlanner):
         if bad:
             return self.recover(t, x0, clear, f"solver answer failed verification: {bad[0]}", t_start, stats)
         status = PlanStatus.OPTIMAL if res.status is CcilqStatus.CONVERGED else PlanStatus.FEASIBLE
-        return self.accept(status, plan, t_start, res.message, None, stats)
+        return self.accept_solved(
+            status, plan, x0, (guide_x, guide_u), clear, t_start, res.message, None, stats
+        )

@@ -277,7 +277,9 @@ class MilpPlanner(RecedingPlanner):
                 if chosen is None:
                     break
                 status = PlanStatus.OPTIMAL if sol.status is SolveStatus.OPTIMAL else PlanStatus.FEASIBLE
-                return self.accept(status, chosen, t_start, sol.message, sol.objective, stats)
+                return self.accept_solved(
+                    status, chosen, x0, (guide_x, guide_u), clear, t_start, sol.message, sol.objective, stats
+                )
             why = sol.message
             if sol.status is not SolveStatus.INFEASIBLE:
                 break

@@ -749,6 +749,49 @@ class RecedingPlanner:
 
     # -- answers -------------------------------------------------------------------------------
 
+    def arrival_guard(
+        self, plan: Plan, x0: FloatArray, guide_x: FloatArray, guide_u: FloatArray, clear: Clearances
+    ) -> tuple[Plan, int]:
+        """The solver's plan, with the turn-and-go rollout spliced in for robots near their goals whose
+        planned end stays short of it (a game in a local optimum can circle a goal for seconds), where
+        the result still verifies. Returns the plan and how many robots were spliced."""
+        s = self.settings
+        goals = self.goals
+        near = np.linalg.norm(x0[:, :2] - goals, axis=1) < s.arrival_radius
+        if not np.any(near):
+            return plan, 0
+        end_plan = np.linalg.norm(plan.states[:, -1, :2] - goals, axis=1)
+        end_guide = np.linalg.norm(guide_x[:, -1, :2] - goals, axis=1)
+        bad = near & (end_plan > np.maximum(s.arrival_tolerance, end_guide + s.arrival_slack))
+        if not np.any(bad):
+            return plan, 0
+        states, inputs = plan.states.copy(), plan.inputs.copy()
+        states[bad] = guide_x[bad]
+        inputs[bad] = guide_u[bad]
+        spliced = Plan(plan.ids, plan.t0, plan.dt, states, inputs)
+        if self.verify(spliced, clear):
+            return plan, 0
+        return spliced, int(np.sum(bad))
+
+    def accept_solved(
+        self,
+        status: PlanStatus,
+        plan: Plan,
+        x0: FloatArray,
+        guide: tuple[FloatArray, FloatArray],
+        clear: Clearances,
+        t_start: float,
+        message: str,
+        objective: float | None,
+        stats: dict[str, float],
+    ) -> PlanResult:
+        """Keep a verified solver plan (after the :meth:`arrival_guard`)."""
+        plan, n = self.arrival_guard(plan, x0, guide[0], guide[1], clear)
+        if n:
+            stats["arrival_spliced"] = float(n)
+            message = f"{message}; {n} robot(s) near the goal on the turn-and-go rollout"
+        return self.accept(status, plan, t_start, message, objective, stats)
+
     def accept(
         self,
         status: PlanStatus,

@@ -143,6 +143,11 @@ class RecedingSettings:
     prediction_margin_rate : float
         A moving obstacle is predicted at constant velocity; the clearance kept from it grows by this
         much per second of prediction (its velocity estimate is not exact), m/s.
+    arrival_radius, arrival_tolerance, arrival_slack : float
+        Arrival guard: a robot within ``arrival_radius`` of its goal whose solver plan ends farther from
+        it than ``arrival_tolerance`` and than the turn-and-go rollout's end plus ``arrival_slack`` is
+        given that rollout instead, when the joint plan still verifies (an optimiser in a local optimum
+        can circle a goal for seconds), m.
     """
 
     dt: float = _f(0.1, gt=0.0, le=2.0)
@@ -163,6 +168,9 @@ class RecedingSettings:
     progress_min: float = _f(0.05, gt=0.0)
     stuck_hold: float = _f(3.0, ge=0.0)
     prediction_margin_rate: float = _f(0.03, ge=0.0, le=1.0)
+    arrival_radius: float = _f(0.5, ge=0.0)
+    arrival_tolerance: float = _f(0.02, gt=0.0)
+    arrival_slack: float = _f(0.05, ge=0.0)
 
     def validate(self, where: str) -> None:
         if self.hard_margin > self.safety_margin:
