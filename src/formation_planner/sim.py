@@ -93,6 +93,7 @@ class SimResult:
     barrier_steps: int = 0  # control steps in which the safety filter changed some robot's command
     steps: int = 0  # control steps simulated
     uncontrolled_seen: tuple[str, ...] = ()  # robots the watch found not following their plans
+    tracking_error_m: FloatArray = field(default_factory=lambda: np.zeros(0))  # per robot and step, m
 
     @property
     def solve_ms(self) -> FloatArray:
@@ -221,6 +222,7 @@ def simulate(
     tracker = VelocityTracker(s.velocity_window)
     own = np.arange(R)
     barrier_steps = 0
+    track_err: list[float] = []  # true position against the plan's reference, every robot and step, m
     wall0 = time.perf_counter()
     n_steps = math.ceil(t_max / s.step)
     reached = False
@@ -261,6 +263,7 @@ def simulate(
         for r in range(R):
             ref, vr, wr = reference_at(times_p, plan.states[r], plan.inputs[r], t)
             v[r], w[r] = tracking_command(measured[r], ref, vr, wr, g, lim)
+            track_err.append(float(np.hypot(state[r, 0] - ref[0], state[r, 1] - ref[1])))
         # Every robot's driver filters its command on the measured poses (its own and the others').
         tracker.add(t, measured[:, :2])
         others = Discs.robots(measured[:, :2], tracker.velocities(), scenario.d_min)
@@ -304,6 +307,7 @@ def simulate(
         barrier_steps=barrier_steps,
         steps=i + 1,
         uncontrolled_seen=tuple(sorted(unc_seen)),
+        tracking_error_m=np.asarray(track_err),
     )
 
 
@@ -354,6 +358,10 @@ def summary_dict(res: SimResult) -> dict[str, Any]:
         },
         "status_counts": res.status_counts(),
         "barrier_active_fraction": round(res.barrier_steps / max(res.steps, 1), 4),
+        "tracking_error_m": {
+            q: round(float(np.percentile(res.tracking_error_m, p)), 4) if res.tracking_error_m.size else None
+            for q, p in (("median", 50), ("p99", 99), ("max", 100))
+        },
         "wall_s": round(res.wall_s, 2),
     }
 

@@ -99,8 +99,8 @@ class BarrierSettings:
     """
 
     enabled: bool = True
-    obstacle_rate: float = field(default=4.0, metadata={"gt": 0.0, "le": 100.0})
-    pair_rate: float = field(default=4.0, metadata={"gt": 0.0, "le": 100.0})
+    obstacle_rate: float = field(default=8.0, metadata={"gt": 0.0, "le": 100.0})
+    pair_rate: float = field(default=8.0, metadata={"gt": 0.0, "le": 100.0})
     obstacle_margin: float = field(default=0.002, metadata={"ge": 0.0, "le": 0.2})
     pair_margin: float = field(default=0.002, metadata={"ge": 0.0, "le": 0.2})
     own_share: float = field(default=0.5, metadata={"gt": 0.0, "le": 1.0})
