@@ -28,4 +28,12 @@
     diagnostics_period_s: 1.0      # s: period of the report on /diagnostics
     startup_hold_s: 1.0            # s: after start, zero this long unless an e-stop message arrives first
     estop_wait_s: 3.0              # s: ...or up to this long while a known e-stop publisher's latched value is due
+    barrier:                       # the control-barrier safety filter on every command (jetbot_driver.barrier)
+      enabled: true                # false only for comparisons: a robot should never run without it
+      obstacle_rate: 8.0           # 1/s: clearance from obstacles and walls may shrink at most at rate * clearance
+      pair_rate: 8.0               # 1/s: the same for the distance to other robots
+      obstacle_margin: 0.002       # m kept beyond the body radius (obstacles, walls)
+      pair_margin: 0.002           # m kept beyond d_min (robots)
+      own_share: 0.5               # this robot's share of a pair's allowed approach (reciprocal)
+    neighbour_window_s: 0.3        # s of the other robots' poses for their velocity estimates
 # The motors are not the driver's: jetbot-motors drives them from cmd_vel (config/ros/motors.yaml).

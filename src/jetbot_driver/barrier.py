@@ -86,7 +86,7 @@ class BarrierSettings:
     obstacle_rate : float
         ``alpha`` of the obstacle and wall barriers, 1/s: the clearance may shrink at most at
         ``alpha h`` m/s. With ``v_max`` 0.3 m/s the filter acts only within ``v_max / alpha`` of the
-        margin (75 mm at 4/s).
+        margin (38 mm at 8/s); ``alpha`` times the control period stays well below 1 (0.4 at 20 Hz).
     pair_rate : float
         ``alpha`` of robot-robot and body barriers, 1/s.
     obstacle_margin : float
