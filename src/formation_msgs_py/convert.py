@@ -194,9 +194,12 @@ def plan_to_paths(plan: _JointPlan, frame: str = WORLD_FRAME, t0_ns: int | None 
 def infer_inputs(times: FloatArray, states: FloatArray) -> FloatArray:
     """Feedforward ``(v, omega)`` (N, 2) held over each step of a path (N+1 samples).
 
-    ``v`` is the step's displacement along the heading at its start divided by its duration, ``omega``
-    the heading change (shorter arc) over the duration: for plans made by Euler steps of the unicycle
-    (the planners' model) this recovers the planned inputs exactly.
+    ``omega`` is the heading change (shorter arc) over the step's duration; ``|v|`` the step's length
+    divided by its duration, forward or backward as the step goes along the mid-step heading or against
+    it. Euler steps (``v dt`` along the heading at the start) and midpoint steps (``v dt`` along the
+    heading at mid-step) have the same length, so this recovers the planned inputs of both of the
+    planners' discretisations exactly (projecting on the start heading, as before, gave the midpoint
+    plans of the MILP a speed too low by ``cos(omega dt / 2)``).
     """
     t = np.asarray(times, dtype=float)
     s = np.asarray(states, dtype=float)
@@ -204,9 +207,10 @@ def infer_inputs(times: FloatArray, states: FloatArray) -> FloatArray:
         return np.zeros((0, 2))
     dt = np.diff(t)
     d = np.diff(s[:, :2], axis=0)
-    th = s[:-1, 2]
-    v = (d[:, 0] * np.cos(th) + d[:, 1] * np.sin(th)) / dt
     dth = (np.diff(s[:, 2]) + np.pi) % (2 * np.pi) - np.pi
+    mid = s[:-1, 2] + 0.5 * dth
+    along = d[:, 0] * np.cos(mid) + d[:, 1] * np.sin(mid)
+    v = np.hypot(d[:, 0], d[:, 1]) * np.where(along < 0.0, -1.0, 1.0) / dt
     return np.asarray(np.stack([v, dth / dt], axis=1))
 
 

@@ -150,3 +150,23 @@ def test_markers_start_with_deleteall_and_cover_obstacles_plans_goals():
     assert [m.type for m in by_ns["goals"]] == [Marker.CYLINDER] * 2
     assert by_ns["goals"][0].scale.x == pytest.approx(0.16)
     assert all(m.header.frame_id == "world" for m in msg.markers)
+
+
+@pytest.mark.parametrize("midpoint", [False, True])
+def test_infer_inputs_recovers_the_inputs_of_euler_and_midpoint_plans(midpoint: bool) -> None:
+    """The MILP plans with midpoint steps, the CCILQ with Euler steps: the driver's feedforward must be
+    the planned inputs for both (a projection on the start heading was cos(omega dt / 2) too slow)."""
+    rng = np.random.default_rng(4)
+    dt, n = 0.2, 14
+    u = np.stack([rng.uniform(0.0, 0.3, n), rng.uniform(-2.0, 2.0, n)], axis=1)
+    x = np.zeros((n + 1, 3))
+    x[0] = [0.3, -0.2, 2.5]
+    for k in range(n):  # the unicycle steps written out here, independently of formation_planner
+        psi = x[k, 2] + (0.5 * dt * u[k, 1] if midpoint else 0.0)
+        x[k + 1] = [
+            x[k, 0] + dt * u[k, 0] * math.cos(psi),
+            x[k, 1] + dt * u[k, 0] * math.sin(psi),
+            x[k, 2] + dt * u[k, 1],
+        ]
+    times = 100.0 + dt * np.arange(n + 1)
+    assert infer_inputs(times, x) == pytest.approx(u, abs=1e-9)
