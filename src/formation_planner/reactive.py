@@ -240,16 +240,20 @@ def solve_reactive(problem: ReactiveProblem, settings: ReactiveSettings) -> Reac
     blocked0 = np.zeros(R, dtype=bool)
     states[:, 0] = X0
     order = [int(i) for i in pb.priority]
-    probe_len = max(pb.v_max * dt, 0.03)
     fan = np.linspace(-np.pi, np.pi, s.probes, endpoint=False)
-    for k in range(Nr):
+    m_all = max(1, round(s.decision_period / dt))  # plan steps per decision (one input held over them)
+    k = 0
+    while k < Nr:
+        m = min(m_all, Nr - k)
+        hold = m * dt  # s the decision lasts
+        probe_len = max(pb.v_max * hold, 0.03)
         x = states[:, k]
         P = x[:, :2]
         carrots, left = paths.carrots(P, s.lookahead)
         to_c = carrots - P
         dist_c = np.linalg.norm(to_c, axis=1)
         bearing = np.arctan2(to_c[:, 1], to_c[:, 0])
-        shifts = None if vel is None else (k * dt * vel, (k + 1) * dt * vel)  # obstacles at both ends
+        shifts = None if vel is None else (k * dt * vel, (k + m) * dt * vel)  # obstacles at both ends
         sd_now = pset.distance(P, None, None if shifts is None else shifts[0])
         # 1. where to go: the carrot, turned right while a robot is in the way (keep right)
         blocked = _route_blocked(x, carrots, pb.pair_distance, s.block_reach) & (left > s.arrive)
@@ -270,8 +274,8 @@ def solve_reactive(problem: ReactiveProblem, settings: ReactiveSettings) -> Reac
         psi = np.where(okp[:, 0] | ~np.isfinite(score[np.arange(R), best]), target, heads[np.arange(R), best])
         # 3. the desired command: turn towards psi, drive as the heading error allows
         err = wrap(psi - x[:, 2])
-        w_des = np.clip(err / dt, -pb.omega_max, pb.omega_max)
-        v_des = np.minimum(pb.v_max, dist_c / dt) * np.maximum(np.cos(err), 0.0)
+        w_des = np.clip(err / hold, -pb.omega_max, pb.omega_max)
+        v_des = np.minimum(pb.v_max, dist_c / hold) * np.maximum(np.cos(err), 0.0)
         v_des = np.where(np.abs(err) > s.turn_in_place, 0.0, v_des)
         at_goal = left + dist_c < s.arrive
         v_des = np.where(at_goal, 0.0, v_des)
@@ -283,11 +287,22 @@ def solve_reactive(problem: ReactiveProblem, settings: ReactiveSettings) -> Reac
         Wc = np.tile(W, (1, V.shape[1]))
         C = Vc.shape[1]
         U = np.stack([Vc, Wc], axis=2)
-        ends = step(np.repeat(x[:, None, :], C, axis=1), U, dt)  # (R, C, 3)
+        sub = [np.repeat(x[:, None, :], C, axis=1)]  # the m steps of each candidate, (R, C, 3) each
+        for _ in range(m):
+            sub.append(step(sub[-1], U, dt))
+        ends = sub[-1]
+        # the steps of a held input lie within the sagitta m^2 |v omega| dt^2 / 8 of their chord
+        bow = (m * m * np.abs(Vc * Wc) * dt * dt / 8.0 if m > 1 else np.zeros_like(Vc)).reshape(-1)
         A = np.repeat(P[:, None, :], C, axis=1).reshape(-1, 2)
         Be = ends[:, :, :2].reshape(-1, 2)
-        ok, gap = _safe_static(A, Be, sd_now, pset, pb, lo, hi, x, np.repeat(np.arange(R), C), shifts=shifts)
+        ok, gap = _safe_static(
+            A, Be, sd_now, pset, pb, lo, hi, x, np.repeat(np.arange(R), C), shifts=shifts, extra=bow
+        )
+        for mid in sub[1:-1]:  # the walls are a box: every intermediate point inside it too
+            Q = mid[:, :, :2].reshape(-1, 2)
+            ok &= np.minimum(Q - lo, hi - Q).min(axis=1) >= np.repeat(pb.wall_clearance, C) - 1e-9
         ok = ok.reshape(R, C)
+        bow = bow.reshape(R, C)
         cost = ((Vc - v_des[:, None]) / max(pb.v_max - pb.v_min, 1e-9)) ** 2
         cost += s.turn_cost * ((Wc - w_des[:, None]) / pb.omega_max) ** 2
         fwd = np.stack([np.cos(bearing), np.sin(bearing)], axis=1)
@@ -300,17 +315,17 @@ def solve_reactive(problem: ReactiveProblem, settings: ReactiveSettings) -> Reac
         masked = np.where(ok, cost, np.inf)
         choice = np.argmin(masked, axis=1)
         none = ~np.isfinite(masked[np.arange(R), choice])
-        nxt = ends[np.arange(R), choice].copy()
-        nxt[none] = x[none]
-        u_k = U[np.arange(R), choice].copy()
-        u_k[none] = 0.0
+        choice[none] = -1
+        nxt = np.where(none[:, None], x, ends[np.arange(R), choice])
         # 5. every choice respected the others where they are now; where two chosen moves come too
         # close, the later robot in the priority order chooses again against the earlier's move
         # (stopping is always among its safe choices), in priority order
         if R > 1:
+            my_bow = np.where(none, 0.0, bow[np.arange(R), choice])
             rel0 = P[:, None, :] - P[None, :, :]
             rel1 = nxt[:, None, :2] - nxt[None, :, :2]
-            conflict = _origin_distance(rel0, rel1) < pb.pair_distance - 1e-9
+            need = pb.pair_distance + my_bow[:, None] + my_bow[None, :]
+            conflict = _origin_distance(rel0, rel1) < need - 1e-9
             np.fill_diagonal(conflict, False)
             if np.any(conflict):
                 rank = np.empty(R, dtype=np.int64)
@@ -320,25 +335,30 @@ def solve_reactive(problem: ReactiveProblem, settings: ReactiveSettings) -> Reac
                     if len(earlier) == 0:
                         continue
                     d_now = _origin_distance(P[i] - P[earlier], nxt[i, :2] - nxt[earlier, :2])
-                    if np.all(d_now >= pb.pair_distance[i, earlier] - 1e-9):
+                    if np.all(d_now >= need[i, earlier] - 1e-9):
                         continue
                     dmin = _origin_distance(
                         (P[i] - P[earlier])[None], ends[i, :, None, :2] - nxt[earlier][None, :, :2]
                     )
-                    oki = ok[i] & np.all(dmin >= pb.pair_distance[i, earlier][None, :] - 1e-9, axis=1)
+                    req = pb.pair_distance[i, earlier][None, :] + bow[i][:, None] + my_bow[earlier][None, :]
+                    oki = ok[i] & np.all(dmin >= req - 1e-9, axis=1)
                     safe = np.flatnonzero(oki)
                     if len(safe) == 0:  # cannot happen when the start is consistent; stop to be sure
+                        choice[i] = -1
                         nxt[i] = x[i]
-                        u_k[i] = 0.0
                     else:
-                        c = int(safe[np.argmin(cost[i, safe])])
-                        nxt[i] = ends[i, c]
-                        u_k[i] = U[i, c]
-        inputs[:, k] = u_k
-        stopped[:, k] = (np.abs(u_k[:, 0]) < 1e-9) & ~at_goal
-        states[:, k + 1] = nxt
-    for k in range(Nr, N):
-        states[:, k + 1] = states[:, k]
+                        choice[i] = int(safe[np.argmin(cost[i, safe])])
+                        nxt[i] = ends[i, choice[i]]
+                    my_bow[i] = 0.0 if choice[i] < 0 else bow[i, choice[i]]
+        stay = choice < 0
+        u_k = np.where(stay[:, None], 0.0, U[np.arange(R), choice])
+        for j in range(m):
+            inputs[:, k + j] = u_k
+            stopped[:, k + j] = (np.abs(u_k[:, 0]) < 1e-9) & ~at_goal
+            states[:, k + j + 1] = np.where(stay[:, None], x, sub[j + 1][np.arange(R), choice])
+        k += m
+    for kk in range(Nr, N):
+        states[:, kk + 1] = states[:, kk]
     return ReactiveResult(states, inputs, stopped, blocked0)
 
 
@@ -354,11 +374,13 @@ def _safe_static(
     robot: IntArray,
     pairs: bool = True,
     shifts: tuple[FloatArray, FloatArray] | None = None,
+    extra: FloatArray | None = None,
 ) -> tuple[NDArray[np.bool_], FloatArray]:
     """Whether segments ``A``-``B`` (n, 2) of robots ``robot`` (n,) keep their obstacle and wall
     clearances, and (with ``pairs``) their pair distances from every other robot where it is now
     (``x`` (R, 3)); ``sd_now`` holds each robot's distances (R, P) and gradients (R, P, 2) at its
-    current position. Also returns each segment's closest approach to each robot beyond the required
+    current position; ``extra`` (n,) is more clearance each segment must keep (m: the sagitta of the
+    steps it stands for). Also returns each segment's closest approach to each robot beyond the required
     pair distance (n, R), m (``inf`` for the robot itself)."""
     ok = np.ones(len(A), dtype=bool)
     if pset.n:
@@ -372,6 +394,8 @@ def _safe_static(
             sa = None if shifts is None else shifts[0][near]
             sb = None if shifts is None else shifts[1][near]
             bound = segment_clearance_bound(sd[robot][:, near], g[robot][:, near], A, B, pset, near, sa, sb)
+            if extra is not None:
+                bound = bound - extra[:, None]
             ok &= np.all(bound >= pb.obstacle_clearance[robot][:, near] - 1e-9, axis=1)
     ok &= np.minimum(B - lo, hi - B).min(axis=1) >= pb.wall_clearance[robot] - 1e-9
     R = len(x)
@@ -379,7 +403,7 @@ def _safe_static(
     if pairs and R > 1:
         Pj = x[None, :, :2]
         dj = _origin_distance(A[:, None, :] - Pj, B[:, None, :] - Pj)  # (n, R)
-        gap = dj - pb.pair_distance[robot]
+        gap = dj - pb.pair_distance[robot] - (0.0 if extra is None else extra[:, None])
         gap[robot[:, None] == np.arange(R)[None, :]] = np.inf
         ok &= np.all(gap >= -1e-9, axis=1)
     return ok, gap

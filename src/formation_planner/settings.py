@@ -60,6 +60,10 @@ class ReactiveSettings:
         Cost per rad/s of turn rate, m s/rad (no needless turning).
     arrive : float
         Within this path length of its goal a robot no longer turns towards it, m.
+    decision_period : float
+        A decision (one input per robot) holds for this long, whole plan steps (at least one), s: the
+        plan keeps its step, fewer decisions cost less; each decision's steps are checked as their
+        chord with the clearance widened by the chord's sagitta.
     """
 
     horizon: float = field(default=1.2, metadata={"gt": 0.0, "le": 60.0})
@@ -75,6 +79,7 @@ class ReactiveSettings:
     keep_right: float = field(default=0.8, metadata={"ge": 0.0, "le": 1.6})
     block_reach: float = field(default=0.3, metadata={"ge": 0.0, "le": 5.0})
     arrive: float = field(default=0.01, metadata={"ge": 0.0})
+    decision_period: float = field(default=0.2, metadata={"gt": 0.0, "le": 2.0})
     give_way_reach: float = field(default=3.0, metadata={"gt": 0.0, "le": 20.0})
     give_way_margin: float = field(default=0.06, metadata={"ge": 0.0, "le": 1.0})
     give_way_radius: float = field(default=1.5, metadata={"gt": 0.0, "le": 5.0})
