@@ -721,7 +721,8 @@ class RecedingPlanner:
         clearance = rad + self.margin + 0.005
         c, a = np.cos(np.arange(8) * np.pi / 4 + np.pi / 8), np.sin(np.arange(8) * np.pi / 4 + np.pi / 8)
         # (never so large that it contains robot j: a start inside an obstacle sees through it)
-        keep = min(clear_of, float(np.linalg.norm(p[j] - p[i])) - 0.01)
+        # (its corners, inflated, reach 1 / cos(pi / 8) farther than its faces)
+        keep = min(clear_of, (float(np.linalg.norm(p[j] - p[i])) - 0.01) * np.cos(np.pi / 8))
         size = max(keep - clearance, 0.01) / np.cos(np.pi / 8)
         octagon = ConvexPolygon.from_vertices(p[i] + size * np.stack([c, a], axis=1))
         router = Router((*self.world_t.polygons, octagon), scen.arena, clearance, self.bevel_angle)
