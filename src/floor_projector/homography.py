@@ -115,7 +115,8 @@ class PatternSettings:
         if plate > min(cw, ch):
             raise ProjectorConfigError(
                 f"{where}: a marker of {self.marker_px} px with its quiet zone ({plate:.0f} px) does not fit "
-                f"its {cw:.0f}x{ch:.0f} px cell ({self.columns}x{self.rows} on {self.width_px}x{self.height_px})"
+                f"its {cw:.0f}x{ch:.0f} px cell ({self.columns}x{self.rows} cells on "
+                f"{self.width_px}x{self.height_px} px)"
             )
 
     @property
@@ -213,7 +214,7 @@ class FloorHomography:
         if width_px <= 0 or height_px <= 0:
             raise ProjectorConfigError(f"projector size must be positive, got {width_px}x{height_px}")
         self.matrix: FloatArray = h
-        self.inverse: FloatArray = np.linalg.inv(h)
+        self.inverse: FloatArray = np.asarray(np.linalg.inv(h), dtype=np.float64)
         self.width_px = int(width_px)
         self.height_px = int(height_px)
 

@@ -115,9 +115,9 @@ def camera_view_of_projection(
     gu, gv = np.meshgrid(fu.astype(np.float32), fv.astype(np.float32))
     map_u = cv2.remap(pu, gu, gv, cv2.INTER_CUBIC, borderMode=cv2.BORDER_REPLICATE)
     map_v = cv2.remap(pv, gu, gv, cv2.INTER_CUBIC, borderMode=cv2.BORDER_REPLICATE)
-    src = projector_image.astype(np.float32) / 255.0
+    src = np.asarray(projector_image, dtype=np.float32) / np.float32(255.0)
     if projector_blur_px > 0:
-        src = cv2.GaussianBlur(src, (0, 0), projector_blur_px)
+        src = np.asarray(cv2.GaussianBlur(src, (0, 0), projector_blur_px), dtype=np.float32)
     light = cv2.remap(src, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=(0.0,))
     if ss > 1:
         light = cv2.resize(light, (w, h), interpolation=cv2.INTER_AREA)

@@ -7,7 +7,7 @@ A :class:`SceneServer` runs a Foxglove WebSocket server (``foxglove-sdk``, its o
 channel                  schema (encoding)                     content
 =======================  ====================================  ===============================================
 ``/formation/scene``     ``foxglove.SceneUpdate`` (protobuf)   arena, obstacles, goal slots, plans, robots,
-                                                               status text (:func:`~formation_planner.scene.scene_entities`)
+                                                               status text (``scene.scene_entities``)
 ``/formation/status``    schemaless JSON                       the planner's last ``/formation/status`` object
 =======================  ====================================  ===============================================
 
@@ -202,7 +202,7 @@ class SceneServer:
 
     def app_url(self) -> str | None:
         """The Foxglove web app's address that opens this server (the SDK's link)."""
-        return self._server.app_url()  # type: ignore[no-any-return]
+        return self._server.app_url()
 
     def publish(
         self, entities: Sequence[Entity], log_time_ns: int, status: Mapping[str, Any] | None = None

@@ -89,15 +89,16 @@ async def collect(
         When nothing listens at ``url``.
     """
     import websockets
+    from websockets.typing import Subprotocol
 
     out = Received()
     decode: Any = None
     sub_topic: dict[int, str] = {}
     async with websockets.connect(
         url,
-        subprotocols=list(SUBPROTOCOLS),
+        subprotocols=[Subprotocol(p) for p in SUBPROTOCOLS],
         open_timeout=connect_timeout_s,
-        max_size=None,  # type: ignore[arg-type]
+        max_size=None,
     ) as ws:
         end = time.monotonic() + seconds
         next_sub = 1

@@ -88,8 +88,9 @@ class WebViewNode(Node):
         self.tick_ms: list[float] = []  # time to build and send each update (last 1000)
         self._timer = self.create_timer(1.0 / s.rate_hz, self._on_timer)
         self.get_logger().info(
-            f"Foxglove WebSocket server on {s.host}:{self.server.port}, {s.rate_hz:g} Hz; in the Foxglove app "
-            f"open a Foxglove WebSocket connection to ws://<this machine>:{self.server.port} "
+            f"Foxglove WebSocket server on {s.host}:{self.server.port}, {s.rate_hz:g} Hz; "
+            f"in the Foxglove app open a Foxglove WebSocket connection to "
+            f"ws://<this machine>:{self.server.port} "
             f"(here: {self.server.url()})"
         )
 
