@@ -128,8 +128,7 @@ class _Canvas:
         x1, y1 = np.ceil(uv.max(axis=0)).astype(int) + 2
         x0, y0 = max(x0, 0), max(y0, 0)
         x1, y1 = min(x1, self.hom.width_px), min(y1, self.hom.height_px)
-        if x1 <= x0 or y1 <= y0:
-            self.skipped += 1
+        if x1 <= x0 or y1 <= y0:  # off the image: nothing to draw
             return
         src = np.array(
             [[-0.5, -0.5], [tw + 3.5, -0.5], [tw + 3.5, ph - 0.5], [-0.5, ph - 0.5]], dtype=np.float32

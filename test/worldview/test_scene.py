@@ -24,8 +24,19 @@ MARKERS = "/formation/markers"
 OBST = "/formation/obstacles"
 
 
-def _marker(ns: str, mid: int, typ: int = 4, action: int = 0, points=(), pos=(0.0, 0.0), yaw=0.0, scale=(0.02, 0, 0),
-            text: str = "", frame: str = "world", lifetime_s: int = 0):  # fmt: skip
+def _marker(
+    ns: str,
+    mid: int,
+    typ: int = 4,
+    action: int = 0,
+    points=(),
+    pos=(0.0, 0.0),
+    yaw=0.0,
+    scale=(0.02, 0, 0),
+    text: str = "",
+    frame: str = "world",
+    lifetime_s: int = 0,
+):
     return NS(
         header=NS(frame_id=frame),
         ns=ns,
@@ -139,9 +150,15 @@ def test_scene_entities_name_place_and_stamp_everything():
     )
     ents = {e.entity_id: e for e in scene_entities(w.snapshot(10.0))}
     assert set(ents) == {
-        "arena", f"obstacle/{MARKERS}:obstacles/0", "goal/jetbot2", "plan/jetbot1", "robot/jetbot1", "robot/jetbot2",
-        "marker/debug/7", "status",
-    }  # fmt: skip
+        "arena",
+        f"obstacle/{MARKERS}:obstacles/0",
+        "goal/jetbot2",
+        "plan/jetbot1",
+        "robot/jetbot1",
+        "robot/jetbot2",
+        "marker/debug/7",
+        "status",
+    }
     r1 = ents["robot/jetbot1"]
     assert r1.cylinders[0].centre[:2] == (1.0, 0.5)
     assert r1.arrows[0].yaw_rad == 0.3
@@ -149,7 +166,7 @@ def test_scene_entities_name_place_and_stamp_everything():
     assert r1.texts[0].text == "jetbot1"
     assert ents["robot/jetbot2"].texts[0].text == "jetbot2 (pose 1.0 s old)"
     assert ents["arena"].lines[0].kind == "loop" and len(ents["arena"].lines[0].points) == 4
-    assert "planning: replanning; solve 23 ms (optimal)" == ents["status"].texts[0].text
+    assert ents["status"].texts[0].text == "planning: replanning; solve 23 ms (optimal)"
     assert ents["plan/jetbot1"].stamp_ns == round(9.9e9)
     # a robot whose plan is emptied loses its plan entity; the diff says which ids to delete
     w.on_plan("jetbot1", [], 10.1)

@@ -13,9 +13,9 @@ pytest.importorskip("foxglove")
 pytest.importorskip("websockets")
 pytest.importorskip("google.protobuf")
 
-from formation_planner.scene import MarkerAction, WorldModel, scene_entities  # noqa: E402
-from formation_planner.webview import SCENE_CHANNEL, STATUS_CHANNEL, SceneServer, WebViewError  # noqa: E402
-from formation_planner.webview_probe import collect, robots_in, summarise  # noqa: E402
+from formation_planner.scene import MarkerAction, WorldModel, scene_entities
+from formation_planner.webview import SCENE_CHANNEL, STATUS_CHANNEL, SceneServer, WebViewError
+from formation_planner.webview_probe import collect, robots_in, summarise
 
 ARENA = ((-3.5, -1.5), (3.5, -1.5), (3.5, 1.5), (-3.5, 1.5), (-3.5, -1.5))
 POSES = {"jetbot1": (1.25, 0.5, 0.3), "jetbot2": (-2.0, -0.75, 3.0)}
