@@ -51,8 +51,9 @@ class ProjectorNodeSettings(FeedSettings):
     ----------
     homography_file : str
         ``PROJECTOR.yaml`` written by ``formation-projector-calibrate solve`` (required).
-    headless_dir : str
-        Write frames as PNG files into this directory instead of showing them (created if missing).
+    headless_dir : str or None
+        Write frames as PNG files into this directory instead of showing them (created if missing);
+        unset: full screen.
     max_frames : int
         Headless: stop after this many frames (0: never).
     rate_hz : float
@@ -63,8 +64,8 @@ class ProjectorNodeSettings(FeedSettings):
         Black discs over the robots (the projector must not light their markers).
     """
 
-    homography_file: str = ""
-    headless_dir: str = ""
+    homography_file: str | None = None
+    headless_dir: str | None = None
     max_frames: int = field(default=0, metadata={"ge": 0})
     rate_hz: float = field(default=20.0, metadata={"gt": 0.0, "le": 120.0})
     display: int = field(default=0, metadata={"ge": 0})
@@ -143,9 +144,15 @@ class ProjectorNode(Node):
             )
 
     def on_shutdown(self) -> None:
+        """Stop drawing and close the window (idempotent)."""
         self._timer.cancel()
         if self.window is not None:
             self.window.close()
+            self.window = None
+
+    def destroy_node(self) -> None:
+        self.on_shutdown()
+        super().destroy_node()
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -85,6 +85,7 @@ class WebViewNode(Node):
         self.feed = WorldFeed(self, s)
         self.style = SceneStyle()
         self.server = SceneServer(s.host, s.port)
+        self._stopped = False
         self.tick_ms: list[float] = []  # time to build and send each update (last 1000)
         self._timer = self.create_timer(1.0 / s.rate_hz, self._on_timer)
         self.get_logger().info(
@@ -103,8 +104,15 @@ class WebViewNode(Node):
         del self.tick_ms[:-1000]
 
     def on_shutdown(self) -> None:
+        """Stop the updates and the server (idempotent)."""
         self._timer.cancel()
-        self.server.stop()
+        if not self._stopped:
+            self._stopped = True
+            self.server.stop()
+
+    def destroy_node(self) -> None:
+        self.on_shutdown()
+        super().destroy_node()
 
 
 def main(argv: list[str] | None = None) -> int:
