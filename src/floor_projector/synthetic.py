@@ -12,18 +12,31 @@ and floor markers) is lit by ``ambient`` room light plus the projector; sensor n
 :class:`PinholeProjector` builds a true homography from a projector's pose and lens (the
 homography of a pinhole device onto the plane ``z = 0``: ``K [r1 r2 t]``).
 
-Entry points: :func:`camera_view_of_projection`, :class:`PinholeProjector`.
+The synthetic lab of the tests and of ``scripts/bench_projector.py``: :func:`synthetic_lab`,
+:func:`make_projector`, :func:`errors_against_truth` (a homography against the true one over the lit
+arena).
+
+Entry points: :func:`camera_view_of_projection`, :class:`PinholeProjector`, :func:`synthetic_lab`,
+:func:`errors_against_truth`.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import cv2
 import numpy as np
 from numpy.typing import NDArray
 
-from overhead_tracker.camera import CameraModel, CameraPose, intersect_rays_with_plane
+from overhead_tracker.calibration import load_camera_pose, solve_camera_pose
+from overhead_tracker.camera import CameraModel, CameraPose, intersect_rays_with_plane, load_camera
+from overhead_tracker.config import RobotsConfig, load_arena
+from overhead_tracker.detection import MarkerDetector
+from overhead_tracker.render import SceneRenderer
+
+from .homography import FloorHomography, PatternSettings, pattern_image
 
 FloatArray = NDArray[np.float64]
 
@@ -129,3 +142,68 @@ def camera_view_of_projection(
     if noise_dn > 0:
         img += np.random.default_rng(seed).standard_normal(img.shape, dtype=np.float32) * np.float32(noise_dn)
     return np.asarray(np.clip(img + 0.5, 0, 255).astype(np.uint8))
+
+
+@dataclass
+class SyntheticLab:
+    """The synthetic lab of :func:`synthetic_lab` (``frame``: the camera's view of the pattern)."""
+
+    camera: CameraModel
+    true_camera_pose: CameraPose
+    solved_camera_pose: CameraPose
+    projector: PinholeProjector
+    truth: FloorHomography
+    pattern: PatternSettings
+    frame: NDArray[np.uint8]  # the camera's view of the projected pattern
+    renderer: SceneRenderer
+
+
+def make_projector(width: int = 1920, height: int = 1080) -> PinholeProjector:
+    """A projector 3 m above the floor, yawed 1.5 deg and tilted 4 and -3 deg, lighting about
+    5.8 m x 3.2 m of the arena (1920 x 1080 px; other sizes scale the lens)."""
+    pose = CameraPose.looking_down(
+        [0.15, -0.1, 3.0], yaw_rad=math.radians(1.5), tilt_x_rad=math.radians(4), tilt_y_rad=math.radians(-3)
+    )
+    s = width / 1920
+    return PinholeProjector(pose, width, height, 1000.0 * s, 955.0 * s, 560.0 * s)
+
+
+def synthetic_lab(config_dir: Path, seed: int = 1) -> SyntheticLab:
+    """The tracker's synthetic camera of ``config_dir`` (``camera_synthetic.yaml``, true pose
+    ``calibration_synthetic.yaml``, ``arena.yaml``), its pose solved from the floor markers as
+    ``overhead-calibrate`` does, the projector of :func:`make_projector` showing the default pattern,
+    and the camera's frame of it."""
+    camera = load_camera(config_dir / "camera_synthetic.yaml")
+    true_pose = load_camera_pose(config_dir / "calibration_synthetic.yaml", camera)
+    arena = load_arena(config_dir / "arena.yaml")
+    renderer = SceneRenderer(camera, true_pose, arena, RobotsConfig(()), seed=seed)
+    floor = MarkerDetector(arena.dictionary).detect(renderer.render({}))
+    solved = solve_camera_pose(camera, arena, floor).pose
+    proj = make_projector()
+    pattern = PatternSettings()
+    h = proj.floor_to_projector()
+    frame = camera_view_of_projection(
+        camera, true_pose, h, pattern_image(pattern), renderer.background, seed=seed
+    )
+    return SyntheticLab(
+        camera, true_pose, solved, proj, FloorHomography(h, 1920, 1080), pattern, frame, renderer
+    )
+
+
+def errors_against_truth(est: FloorHomography, truth: FloorHomography) -> dict[str, float]:
+    """Errors of ``est`` over the lit part of the 7 m x 3 m arena (every 5 cm): projector px (where a
+    floor point is drawn) and floor mm (where a projector pixel lands)."""
+    xs, ys = np.meshgrid(np.arange(-3.5, 3.5001, 0.05), np.arange(-1.5, 1.5001, 0.05))
+    p = np.column_stack([xs.ravel(), ys.ravel()])
+    ut, _ = truth.to_projector(p)
+    lit = (ut[:, 0] >= 0) & (ut[:, 0] < truth.width_px) & (ut[:, 1] >= 0) & (ut[:, 1] < truth.height_px)
+    ue, _ = est.to_projector(p[lit])
+    d_px = np.linalg.norm(ue - ut[lit], axis=1)
+    d_mm = 1000.0 * np.linalg.norm(est.to_floor(ut[lit]) - p[lit], axis=1)
+    return {
+        "points": int(lit.sum()),
+        "px_rms": float(np.sqrt(np.mean(d_px**2))),
+        "px_max": float(d_px.max()),
+        "mm_rms": float(np.sqrt(np.mean(d_mm**2))),
+        "mm_max": float(d_mm.max()),
+    }

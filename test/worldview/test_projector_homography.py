@@ -51,8 +51,8 @@ def test_homography_recovered_from_the_camera_view_of_the_projected_pattern(lab,
     cal = solve_homography(lab.camera, lab.solved_camera_pose, detections, lab.pattern)
     err = errors_against_truth(cal.homography, lab.truth)
     assert err["points"] > 4000
-    assert err["px_rms"] < 0.3 and err["px_max"] < 0.8, err  # measured 0.08 / 0.24 px
-    assert err["mm_rms"] < 1.0 and err["mm_max"] < 2.5, err  # measured 0.25 / 0.73 mm
+    assert err["px_rms"] < 0.3 and err["px_max"] < 0.8, err  # seed 1: 0.093 / 0.252 px
+    assert err["mm_rms"] < 1.0 and err["mm_max"] < 2.5, err  # seed 1: 0.28 / 0.78 mm
     assert cal.rms_px < 1.0 and cal.floor_rms_mm < 3.0
     # w > 0 on the lit floor, 1 at the markers' centre
     _, ok = cal.homography.to_projector([[0.0, 0.0], [3.0, 1.0], [-3.0, -1.0]])
