@@ -239,3 +239,41 @@ def test_entry_scripts_refuse_bad_input_with_one_line(tmp_path):
         busy.stop()
     line = _one_line_exit_2([script("formation-webview"), "--ros-args", "-p", "rate_hz:=0.0"])
     assert "rate_hz" in line
+
+
+@pytest.mark.parametrize(
+    ("name", "cls_path", "unset"),
+    [
+        ("webview", "formation_planner.ros.webview:WebViewSettings", set()),
+        ("projector", "floor_projector.node:ProjectorNodeSettings", {"homography_file", "headless_dir"}),
+    ],
+)
+def test_parameter_files_list_every_parameter_with_its_default(name, cls_path, unset):
+    import importlib
+
+    from formation_msgs_py.runtime import settings_parameters
+
+    from .conftest import REPO
+
+    mod, cls = cls_path.split(":")
+    defaults = {k: v for k, (v, _) in settings_parameters(getattr(importlib.import_module(mod), cls)).items()}
+    values = yaml.safe_load((REPO / "config" / "ros" / f"{name}.yaml").read_text())["/**"]["ros__parameters"]
+    assert set(values) == set(defaults) - unset
+    for k, v in values.items():
+        assert v == defaults[k], f"{name}.yaml: {k} is {v!r}, the default is {defaults[k]!r}"
+    assert all(defaults[k] is None for k in unset)
+
+
+def test_webview_reads_its_parameter_file(procs):
+    from .conftest import REPO
+
+    procs.start(
+        "webview",
+        [script("formation-webview"), "--ros-args", "--params-file", str(REPO / "config/ros/webview.yaml"),
+         "-p", "host:=127.0.0.1", "-p", "port:=0", "-p", "rate_hz:=12.5"],
+    )  # fmt: skip
+    wait_until(
+        lambda: "Foxglove WebSocket server on 127.0.0.1:" in procs.log("webview"), 30.0, "the start-up line"
+    )
+    assert "12.5 Hz" in procs.log("webview")
+    assert procs.stop("webview") == 0
