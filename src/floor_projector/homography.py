@@ -18,22 +18,24 @@ pixel centres at integers as in OpenCV). It is calibrated with the overhead came
 ``H`` is scaled so that ``w = H[2] . (x, y, 1) = 1`` at the centre of the calibration markers; points
 with ``w <= 0`` lie behind the projector's horizon (never on the lit floor).
 
-``PROJECTOR.yaml`` (:func:`save_homography`, :func:`load_homography`)::
+``PROJECTOR.yaml`` (:func:`save_homography`, :func:`load_homography`; this one from the synthetic lab of
+:func:`floor_projector.synthetic.synthetic_lab`)::
 
     projector_width: 1920
     projector_height: 1080
-    homography:                 # floor (m) -> projector (px), rows of H
-    - [-1.2e+02, 3.1e+00, 9.6e+02]
-    - [2.0e+00, 1.3e+02, 5.4e+02]
-    - [1.0e-03, 2.0e-03, 1.0e+00]
-    reprojection_rms_px: 0.21   # informational: the solve's quality
-    reprojection_max_px: 0.6
-    floor_rms_mm: 0.8
-    floor_max_mm: 2.1
-    markers_used: [0, 1, 2]
-    markers_rejected: []
-    camera_name: overhead
-    pattern: {dictionary: DICT_5X5_100, columns: 6, rows: 4, marker_px: 180, first_id: 0}
+    homography:
+    - [350.050742108, 31.4838807531, 852.834636712]
+    - [19.4499863294, -320.261743267, 594.755021635]
+    - [0.0168958074551, 0.0238054743654, 0.999480395698]
+    reprojection_rms_px: 0.4165
+    reprojection_max_px: 0.961
+    floor_rms_mm: 1.246
+    floor_max_mm: 2.928
+    markers_used: [0, 1, 3, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 18, 19, 20, 21, 22]
+    markers_rejected: [23]
+    camera_name: synthetic_overhead
+    pattern: {dictionary: DICT_5X5_100, columns: 6, rows: 4, marker_px: 180, quiet_cells: 1.0,
+      first_id: 0}
 
 Entry points: :class:`PatternSettings`, :func:`pattern_corners`, :func:`pattern_image`,
 :class:`SolveSettings`, :func:`solve_homography`, :class:`FloorHomography`, :func:`save_homography`,
