@@ -56,10 +56,11 @@ def _quat_yaw(yaw: float) -> tuple[float, float, float, float]:
 
 
 def to_scene_update(
-    entities: Sequence[Entity], deletions: Sequence[str] = (), frame_id: str = "world"
+    entities: Sequence[Entity], deletions: Sequence[tuple[str, int]] = (), frame_id: str = "world"
 ) -> Any:
-    """A ``foxglove.messages.SceneUpdate``: delete ``deletions`` (by id), then add or replace
-    ``entities`` (Foxglove applies the deletions of an update first)."""
+    """A ``foxglove.messages.SceneUpdate``: delete ``deletions`` (``(id, stamp ns)``: Foxglove deletes
+    only matching entities stamped earlier than the deletion's stamp), then add or replace ``entities``
+    (Foxglove applies the deletions of an update first)."""
     from foxglove.messages import (
         ArrowPrimitive,
         Color,
@@ -150,8 +151,8 @@ def to_scene_update(
             )
         )
     dels = [
-        SceneEntityDeletion(type=SceneEntityDeletionType.MatchingId, id=i, timestamp=stamp(0))
-        for i in deletions
+        SceneEntityDeletion(type=SceneEntityDeletionType.MatchingId, id=i, timestamp=stamp(ns))
+        for i, ns in deletions
     ]
     return SceneUpdate(deletions=dels, entities=out)
 
@@ -187,7 +188,7 @@ class SceneServer:
             raise WebViewError(f"cannot listen on {host}:{port}: {ex}") from None
         self._scene = SceneUpdateChannel(SCENE_CHANNEL, context=self._ctx)
         self._status = fg.Channel(STATUS_CHANNEL, message_encoding="json", context=self._ctx)
-        self._ids: set[str] = set()
+        self._ids: dict[str, int] = {}  # entity id -> its stamp (ns) in the last update
         self.host = host
         self.updates = 0
 
@@ -211,8 +212,10 @@ class SceneServer:
 
         Returns the number of entities deleted.
         """
-        now = {e.entity_id for e in entities}
-        gone = sorted(self._ids - now)
+        now = {e.entity_id: e.stamp_ns for e in entities}
+        # stamped after both the update and the entity's last stamp: Foxglove deletes only entities
+        # stamped earlier than the deletion
+        gone = [(i, max(int(log_time_ns), self._ids[i] + 1)) for i in sorted(set(self._ids) - set(now))]
         self._scene.log(to_scene_update(entities, gone), log_time=int(log_time_ns))
         self._ids = now
         if status is not None:

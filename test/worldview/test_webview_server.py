@@ -15,7 +15,7 @@ pytest.importorskip("google.protobuf")
 
 from formation_planner.scene import MarkerAction, WorldModel, scene_entities
 from formation_planner.webview import SCENE_CHANNEL, STATUS_CHANNEL, SceneServer, WebViewError
-from formation_planner.webview_probe import collect, robots_in, summarise
+from formation_planner.webview_probe import collect, robots_in, stamp_ns, summarise
 
 ARENA = ((-3.5, -1.5), (3.5, -1.5), (3.5, 1.5), (-3.5, 1.5), (-3.5, -1.5))
 POSES = {"jetbot1": (1.25, 0.5, 0.3), "jetbot2": (-2.0, -0.75, 3.0)}
@@ -109,6 +109,9 @@ def test_a_robot_that_disappears_is_deleted_in_the_viewer(served):
         if any(d.get("id") == "robot/jetbot2" for d in sc.get("deletions", []))
     )
     assert "jetbot2" in robots_in(scenes[k - 1])  # the client had it...
+    (deletion,) = [d for d in scenes[k]["deletions"] if d["id"] == "robot/jetbot2"]
+    # Foxglove deletes only entities stamped before the deletion: it must be later than the last pose
+    assert stamp_ns(deletion["timestamp"]) > robots_in(scenes[k - 1])["jetbot2"][2]
     assert all("jetbot2" not in robots_in(sc) for sc in scenes[k:])  # ...and it is gone from then on
     assert "jetbot1" in robots_in(scenes[-1])
 
