@@ -19,9 +19,8 @@ from numpy.typing import NDArray
 from .exceptions import DisplayError
 
 
-def check_display(width_px: int, height_px: int, display: int = 0) -> None:
-    """Raise :class:`DisplayError` unless pygame and display ``display`` of ``width_px`` x ``height_px``
-    are there (the window itself is opened later, on the thread that draws)."""
+def _pygame() -> Any:
+    """The pygame module (without its start-up banner), or :class:`DisplayError`."""
     os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
     try:
         import pygame
@@ -30,6 +29,13 @@ def check_display(width_px: int, height_px: int, display: int = 0) -> None:
             f"the full-screen window needs pygame (pip install -e '.[projector]'): {ex}; "
             "or run headless (headless_dir)"
         ) from None
+    return pygame
+
+
+def check_display(width_px: int, height_px: int, display: int = 0) -> None:
+    """Raise :class:`DisplayError` unless pygame and display ``display`` of ``width_px`` x ``height_px``
+    are there (the window itself is opened later, on the thread that draws)."""
+    pygame = _pygame()
     try:
         pygame.display.init()
         _check(pygame, width_px, height_px, display)
@@ -63,14 +69,7 @@ class FullScreen:
     def __init__(
         self, width_px: int, height_px: int, display: int = 0, title: str = "formation-projector"
     ) -> None:
-        os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
-        try:
-            import pygame
-        except ImportError as ex:
-            raise DisplayError(
-                f"the full-screen window needs pygame (pip install -e '.[projector]'): {ex}; "
-                "or run headless (headless_dir)"
-            ) from None
+        pygame = _pygame()
         self._pg: Any = pygame
         try:
             pygame.display.init()
