@@ -53,6 +53,7 @@ from .plotting import RunView
 from .safety import TrajectoryFigures, trajectory_figures
 from .scenario import Limits, Scenario
 from .settings import SimSettings
+from .sim import obstacles_dict
 
 FloatArray = NDArray[np.float64]
 
@@ -382,7 +383,7 @@ def baseline_report_dict(res: BaselineResult) -> dict[str, Any]:
             "offsets": {k: list(v) for k, v in scen.formation.offsets.items()},
         },
         "robots": robots,
-        "obstacles": [np.round(o.vertices, 6).tolist() for o in scen.obstacles],
+        **obstacles_dict(scen),
         "replans": [
             {
                 "t": round(u.t, 4),

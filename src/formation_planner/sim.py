@@ -366,6 +366,21 @@ def summary_dict(res: SimResult) -> dict[str, Any]:
     }
 
 
+def obstacles_dict(scen: Scenario) -> dict[str, Any]:
+    """The ``obstacles`` (vertices at time 0) and ``obstacle_motion`` blocks of ``report.json``."""
+    return {
+        "obstacles": [np.round(o.vertices, 6).tolist() for o in scen.obstacles],
+        "obstacle_motion": [
+            {
+                "velocity": list(scen.motion(k).velocity),
+                "appears": scen.motion(k).appears,
+                "disappears": scen.motion(k).disappears if math.isfinite(scen.motion(k).disappears) else None,
+            }
+            for k in range(len(scen.obstacles))
+        ],
+    }
+
+
 def report_dict(res: SimResult) -> dict[str, Any]:
     """The ``report.json`` of a run: scenario, planner, robots with trajectories, obstacles, replans."""
     scen = res.scenario
@@ -393,15 +408,7 @@ def report_dict(res: SimResult) -> dict[str, Any]:
             "offsets": {k: list(v) for k, v in scen.formation.offsets.items()},
         },
         "robots": robots,
-        "obstacles": [np.round(o.vertices, 6).tolist() for o in scen.obstacles],
-        "obstacle_motion": [
-            {
-                "velocity": list(scen.motion(k).velocity),
-                "appears": scen.motion(k).appears,
-                "disappears": scen.motion(k).disappears if math.isfinite(scen.motion(k).disappears) else None,
-            }
-            for k in range(len(scen.obstacles))
-        ],
+        **obstacles_dict(scen),
         "replans": [
             {"t": round(r.t, 4), "solve_ms": round(r.solve_ms, 3), "status": r.status.value}
             for r in res.replans

@@ -204,8 +204,10 @@ def test_planner_node_runs_ccilq_when_asked(probe: Probe):
         for _, msg in list(plans["jetbot1"]):
             times, _, _ = path_to_arrays(msg)
             assert np.diff(times) == pytest.approx(dt, abs=1e-6) and len(times) == horizon + 1
-        _, states, _ = path_to_arrays(plans["jetbot1"][-1][1])
-        assert states[-1, 0] < states[0, 0]  # heading for the goals at x = -2.5
+        # The probe's poses never move, so the planner soon sees robots not following their
+        # plans and holds them; a plan published before that must head for the goals (x = -2.5).
+        heading = [path_to_arrays(msg)[1] for _, msg in list(plans["jetbot1"])]
+        assert any(s[-1, 0] < s[0, 0] - 0.05 for s in heading)
     finally:
         feed.close()
         node.on_shutdown()
