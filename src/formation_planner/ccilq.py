@@ -148,13 +148,19 @@ from numpy.typing import NDArray
 from scipy import sparse
 from scipy.linalg.lapack import dgesv as _dgesv
 
+from jetbot_driver.controller import VelocityLimits
+
 from .exceptions import ProblemDefinitionError
 from .geometry import ConvexPolygon
 from .settings import CcilqSettings
+from .tracking_covariance import tracking_moments
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
+#: The tracking error's moments at the samples: the joint covariance (N+1, n, n) and the expected
+#: error (R, N+1, 3) (None: zero, the game model).
+_Moments = tuple[FloatArray, FloatArray | None]
 
 #: OSQP statuses whose ``x`` is usable as a search direction (solved, inaccurate, iteration or time limit).
 _QP_USABLE = {
@@ -538,6 +544,9 @@ class CcilqProblem:
         Unicycle steps with the heading at mid-step (``x+ = x + dt v cos(phi + dt omega / 2)``, see
         :func:`formation_planner.dynamics.midpoint_step`), the chord a real turning robot drives;
         False: the seed's Euler steps (eq. 5 / 14).
+    backoff_scale : float
+        Factor on every chance back-off ``z sigma`` (1: the chance constraints as stated; below 1 a
+        deliberately weaker tightening, the negative control of a Monte Carlo check).
     """
 
     dt: float
@@ -566,6 +575,7 @@ class CcilqProblem:
     soft_weight: float = 0.0
     midpoint: bool = False
     obstacle_velocities: FloatArray | None = None
+    backoff_scale: float = 1.0
 
     @property
     def n_robots(self) -> int:
@@ -629,6 +639,10 @@ class CcilqProblem:
             raise ProblemDefinitionError(
                 f"CcilqProblem.epsilon and delta must lie in (0, 0.5), got {self.epsilon}, {self.delta}"
             )
+        if not (math.isfinite(self.backoff_scale) and self.backoff_scale >= 0):
+            raise ProblemDefinitionError(
+                f"CcilqProblem.backoff_scale must be finite and >= 0, got {self.backoff_scale}"
+            )
         if np.any(self.pos_lo > self.pos_hi):
             raise ProblemDefinitionError(f"CcilqProblem.pos_lo {self.pos_lo.tolist()} exceeds pos_hi")
 
@@ -659,6 +673,13 @@ class CcilqWarmStart:
     iteration_s : float
         Mean wall time of an inner iteration of the previous solve, s: the deadline check of the first
         iteration (one is started only with at least half of it left).
+    moments : tuple (covariances (N+1, 3R, 3R), tracking mean (R, N+1, 3) or None), optional
+        The previous solve's tracking-error moments: the driver model's back-offs of the first inner
+        loop (shifted with the plan they are moments of; they are recomputed for the new nominal where
+        the residuals are judged).
+    moments_s : float
+        Wall time of the previous solve's last moments computation, s: kept back from the deadline
+        for the final one.
     """
 
     obstacle_multipliers: FloatArray
@@ -667,6 +688,8 @@ class CcilqWarmStart:
     gains: FloatArray
     qp: _QpSet | None = None
     iteration_s: float = 0.0
+    moments: _Moments | None = None
+    moments_s: float = 0.0
 
     def shifted(self, steps: int) -> CcilqWarmStart:
         """The warm start moved ``steps`` samples forward in time (the last values repeated)."""
@@ -679,11 +702,13 @@ class CcilqWarmStart:
             idx = np.minimum(np.arange(n) + s, n - 1)
             return np.asarray(np.take(a, idx, axis=axis))
 
+        mom = self.moments
         return replace(
             self,
             obstacle_multipliers=sh(self.obstacle_multipliers, 2),
             pair_multipliers=sh(self.pair_multipliers, 2),
             gains=sh(self.gains, 0),
+            moments=None if mom is None else (sh(mom[0], 0), None if mom[1] is None else sh(mom[1], 1)),
         )
 
 
@@ -704,7 +729,11 @@ class CcilqResult:
         ``g_k`` of the policy ``u_k = -K_k x_k + g_k`` (seed eq. 9) in absolute coordinates
         (``g_k = u_bar_k + K_k x_bar_k``).
     covariances : ndarray, shape (N+1, 3R, 3R)
-        Closed-loop state covariances under that policy.
+        Closed-loop state covariances of the plan as executed (``covariance_model``: ``driver``, each
+        robot's driver tracking the plan, block-diagonal; ``game``, under the policy above).
+    tracking_mean : ndarray, shape (R, N+1, 3), or None
+        The driver model's expected tracking error ``E[x] - x_bar`` at the samples (None for the game
+        model, whose linearised mean error is zero).
     iterations, outer_iterations : int
         Inner iLQ iterations (game solves) and augmented-Lagrangian outer iterations.
     max_residual : float
@@ -738,6 +767,7 @@ class CcilqResult:
     penalty: float
     stats: dict[str, float] = field(default_factory=dict)
     qp: _QpSet | None = None
+    tracking_mean: FloatArray | None = None
 
     @property
     def success(self) -> bool:
@@ -758,6 +788,8 @@ class CcilqResult:
             self.gains.copy(),
             self.qp,
             self.stats.get("iteration_ms", 0.0) / 1e3 if self.iterations else 0.0,
+            (self.covariances, self.tracking_mean),
+            self.stats.get("moments_last_ms", 0.0) / 1e3,
         )
 
 
@@ -1027,6 +1059,8 @@ class _Game:
         for i in range(R):
             Wj[3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = pb.noise[i]
         self.W = Wj
+        self.driver = s.covariance_model == "driver"
+        self.limits = VelocityLimits(pb.v_max, pb.omega_max, pb.v_min)
         self.lim_lo = np.array([pb.v_min, -pb.omega_max])
         self.lim_hi = np.array([pb.v_max, pb.omega_max])
         self.scale = np.array([pb.v_max, pb.omega_max])
@@ -1114,9 +1148,11 @@ class _Game:
             eta = np.where(dist[..., None] > 1e-9, rel / dist[..., None], np.array([1.0, 0.0]))
         return sd, nr, dist, eta
 
-    def sigmas(self, cov: FloatArray, nr: FloatArray, eta: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Chance back-offs ``z sqrt(a^T Sigma a)``: obstacles (R, O, N), pairs (P, N)."""
+    def sigmas(self, mom: _Moments, nr: FloatArray, eta: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Chance back-offs ``backoff_scale (z sqrt(a^T Sigma a) + max(0, -a^T mu)) + residual_tolerance``:
+        obstacles (R, O, N), pairs (P, N) (with leading dimensions of ``nr`` and ``eta``, if any)."""
         R, N = self.R, self.N
+        cov, mean = mom
         C = cov[1:]  # (N, n, n) at steps 1..N
         idx = 3 * np.arange(R)
         Spp = np.stack(
@@ -1131,7 +1167,18 @@ class _Game:
             s_pair = chance_tightening(eta, np.transpose(Srr, (1, 0, 2, 3)), self.pb.delta)
         else:
             s_pair = np.zeros((0, N))
-        return np.asarray(s_obs), np.asarray(s_pair)
+        if mean is not None:  # the expected tracking error, where it takes the robot towards a constraint
+            mp = mean[:, 1:, :2]  # (R, N, 2)
+            if self.n_obs:
+                s_obs = s_obs + np.maximum(-np.sum(nr * mp[:, None], axis=-1), 0.0)
+            if self.pairs:
+                s_pair = s_pair + np.maximum(-np.sum(eta * (mp[self.pi] - mp[self.pj]), axis=-1), 0.0)
+        # the solver's residual tolerance is added, so that a converged solve (residual at most the
+        # tolerance) satisfies the chance constraints themselves, not just up to the tolerance (with
+        # the driver model's back-offs of a few mm, a 1 mm shortfall would double the violation rate)
+        f = self.pb.backoff_scale
+        tol = self.s.residual_tolerance
+        return np.asarray(f * s_obs + tol), np.asarray(f * s_pair + tol)
 
     def thresholds(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         pb = self.pb
@@ -1141,7 +1188,7 @@ class _Game:
 
     # -- costs ----------------------------------------------------------------------------------
     def player_costs(
-        self, X: FloatArray, U: FloatArray, al: _AlState, covs: list[FloatArray]
+        self, X: FloatArray, U: FloatArray, al: _AlState, covs: list[_Moments]
     ) -> tuple[FloatArray, FloatArray]:
         """Each player's total cost and the group violations for trajectories (B, R, N+1, 3), (B, R, N, 2).
 
@@ -1350,6 +1397,7 @@ def solve_ccilq(
         "qp_failures": 0.0,
         "line_search_rejects": 0.0,
         "slack": 0.0,
+        "moments_ms": 0.0,
     }
     # -- initial nominal, multipliers, covariances ----------------------------------------------
     u = np.clip(np.asarray(problem.initial_inputs, dtype=float), g.lim_lo, g.lim_hi)
@@ -1385,8 +1433,8 @@ def solve_ccilq(
     if qp is None:
         qp = _QpSet.make(R, N, n_obs, s)
     calls0, admm0 = qp.calls, qp.admm_iterations
-    A, B = g.linearise(x, u)
-    if K is None:  # covariances need gains: one unconstrained game solve first
+    if K is None and not g.driver:  # the game's covariances need gains: one unconstrained game solve
+        A, B = g.linearise(x, u)
         geo0 = g.geometry(x)
         back0 = (np.zeros((R, n_obs, N)), np.zeros((Pn, N)))
         Qm, qv, Rm, rv = g.quadratise(x, u, _AlState(al.lam_obs * 0, al.lam_pair * 0, al.mu), geo0, back0)
@@ -1394,8 +1442,28 @@ def solve_ccilq(
             K = solve_lq_game(A, B, Qm, qv, Rm, rv, [2] * R).K
         except np.linalg.LinAlgError:
             K = zeroK.copy()
-    F = A - B @ K
-    cov = propagate_covariance(F, g.W)
+    mom0 = warm_start.moments if warm_start is not None else None
+    if (
+        g.driver
+        and K is not None  # (the warm start fits the problem)
+        and mom0 is not None
+        and mom0[0].shape == (N + 1, n, n)
+        and mom0[1] is not None
+        and mom0[1].shape == (R, N + 1, 3)
+    ):
+        cov = mom0  # the previous plan's moments, shifted: recomputed for this nominal before judging
+        cov_of: FloatArray | None = None
+        t_mom = warm_start.moments_s if warm_start is not None else 0.0
+    else:
+        t_m = time.perf_counter()
+        cov = _closed_loop_covariance(g, x, u, K if K is not None else zeroK)
+        t_mom = time.perf_counter() - t_m
+        stats["moments_ms"] += t_mom * 1e3
+        cov_of = x  # the nominal whose moments ``cov`` are (the driver model's depend on it alone)
+    # t_mom: time kept back from the deadline for the moments of the final nominal (the driver
+    # model's cost a few ms; the game model's are cheap and were always computed past it)
+    if not g.driver:
+        t_mom = 0.0
     cov_hist = [cov]
     geo = g.geometry(x)
     back = g.sigmas(cov, geo[1], geo[3])
@@ -1422,7 +1490,7 @@ def solve_ccilq(
             status = CcilqStatus.ITERATION_LIMIT
             message = f"iteration cap {max_iter} reached"
             break
-        if now + max(t_iter, 1e-3) > deadline:
+        if now + max(t_iter, 1e-3) + t_mom > deadline:
             status = CcilqStatus.TIME_LIMIT
             message = f"deadline reached after {iters} iterations"
             break
@@ -1483,10 +1551,17 @@ def solve_ccilq(
             x, u = Xb[best], Ub[best]
             K = lqsol.K
             geo = g.geometry(x)
-            # the new policy's covariances join the set whose largest back-offs the constraints use (so
-            # the back-offs only grow: the merit stays comparable and the loops terminate)
-            cov = _closed_loop_covariance(g, x, u, K)
-            cov_hist.append(cov)
+            # the game model: the new policy's covariances join the set whose largest back-offs the
+            # constraints use (so the back-offs only grow: the merit stays comparable and the loops
+            # terminate). The driver model's moments are held during an inner loop (they follow the
+            # nominal's speeds and turns, which an inner step changes little; the model costs a
+            # sequential pass over the control ticks) and recomputed where the residuals are judged.
+            if not g.driver:
+                t_m = time.perf_counter()
+                cov = _closed_loop_covariance(g, x, u, K)
+                stats["moments_ms"] += (time.perf_counter() - t_m) * 1e3
+                cov_of = x
+                cov_hist.append(cov)
             back = _backoffs(g, cov_hist, geo)
             J, viol = g.player_costs(x[None], u[None], al, cov_hist)
             merit = float(J.sum() + s.violation_weight * viol[0])
@@ -1517,8 +1592,16 @@ def solve_ccilq(
         res_before = _max_residual(g, x, geo, back)
         # back-offs never shrink within a solve (so the outer loop terminates); they are at least those
         # of the current policy's own closed-loop covariances, so its chance constraints hold
-        cov = _closed_loop_covariance(g, x, u, K)
-        cov_hist.append(cov)
+        if not (g.driver and cov_of is x):  # (else: the same nominal, the same covariances)
+            t_m = time.perf_counter()
+            cov = _closed_loop_covariance(g, x, u, K if K is not None else zeroK)
+            t_mom = (time.perf_counter() - t_m) if g.driver else 0.0
+            stats["moments_ms"] += (time.perf_counter() - t_m) * 1e3
+            cov_of = x
+        # the game model's back-offs are the envelope of its recent policies'; the driver model's are
+        # those of the current nominal alone (its moments follow the plan, not a policy; the envelope of
+        # earlier, rougher nominals' would tighten the plan for errors it no longer makes)
+        cov_hist = [cov] if g.driver else [*cov_hist, cov]
         back = _backoffs(g, cov_hist, geo)
         res = _max_residual(g, x, geo, back)
         if trace is not None:
@@ -1544,8 +1627,12 @@ def solve_ccilq(
         inner_done = False
     Kf = K if K is not None else zeroK
     if status is not CcilqStatus.CONVERGED:
-        cov = _closed_loop_covariance(g, x, u, Kf)  # the returned policy's own covariances
-        cov_hist.append(cov)
+        if not (g.driver and cov_of is x):
+            t_m = time.perf_counter()
+            cov = _closed_loop_covariance(g, x, u, Kf)  # the returned policy's own covariances
+            t_mom = (time.perf_counter() - t_m) if g.driver else 0.0
+            stats["moments_ms"] += (time.perf_counter() - t_m) * 1e3
+        cov_hist = [cov] if g.driver else [*cov_hist, cov]
         back = _backoffs(g, cov_hist, geo)
     res = _max_residual(g, x, geo, back)
     ff = u.reshape(R, N, 2).transpose(1, 0, 2).reshape(N, 2 * R) + np.einsum(
@@ -1555,6 +1642,7 @@ def solve_ccilq(
     if Pn:
         lam_pair_full[g.pi, g.pj] = al.lam_pair
         lam_pair_full[g.pj, g.pi] = al.lam_pair
+    stats["moments_last_ms"] = t_mom * 1e3
     stats["iteration_ms"] = (time.perf_counter() - t_start) * 1e3 / max(iters, 1)
     stats["iteration_max_ms"] = t_iter_max * 1e3
     stats["qp_calls"] = float(qp.calls - calls0)
@@ -1565,7 +1653,8 @@ def solve_ccilq(
         inputs=u,
         gains=Kf,
         feedforward=ff,
-        covariances=cov,
+        covariances=cov[0],
+        tracking_mean=cov[1],
         iterations=iters,
         outer_iterations=outer,
         max_residual=float(res),
@@ -1580,18 +1669,31 @@ def solve_ccilq(
     )
 
 
-#: Covariances of the recent policies whose largest back-offs the constraints use (a bounded memory of
+#: Moments of the recent policies whose largest back-offs the constraints use (a bounded memory of
 #: the monotone envelope: the cost of an evaluation stays fixed while the back-offs settle).
 _COV_MEMORY = 4
 
 
-def _closed_loop_covariance(g: _Game, x: FloatArray, u: FloatArray, K: FloatArray) -> FloatArray:
-    """Covariances (N+1, n, n) of the linearisation at ``(x, u)`` under the feedback ``K``."""
+def _closed_loop_covariance(g: _Game, x: FloatArray, u: FloatArray, K: FloatArray) -> _Moments:
+    """Moments of the nominal ``(x, u)`` (R, N+1, 3), (R, N, 2) as executed.
+
+    ``covariance_model`` ``driver``: each robot's driver tracking its own plan
+    (:func:`~formation_planner.tracking_covariance.tracking_moments`: mean and covariance; the robots'
+    errors are independent, so the joint covariance is block-diagonal and ``K`` is not used);
+    ``game``: the linearisation at ``(x, u)`` under the game's feedback ``K`` (zero mean).
+    """
+    if g.driver:
+        s = g.s
+        mom = tracking_moments(x, u, g.pb.dt, g.pb.noise, s.tracking, g.limits, 1.0 / s.driver_rate_hz)
+        out = np.zeros((g.N + 1, g.n, g.n))
+        for i in range(g.R):
+            out[:, 3 * i : 3 * i + 3, 3 * i : 3 * i + 3] = mom.cov[i]
+        return out, mom.mean
     A, B = g.linearise(x, u)
-    return propagate_covariance(A - B @ K, g.W)
+    return propagate_covariance(A - B @ K, g.W), None
 
 
-def _backoffs(g: _Game, covs: list[FloatArray], geo: tuple[FloatArray, ...]) -> tuple[FloatArray, FloatArray]:
+def _backoffs(g: _Game, covs: list[_Moments], geo: tuple[FloatArray, ...]) -> tuple[FloatArray, FloatArray]:
     """Chance back-offs along the current constraint directions: the largest over the last
     ``_COV_MEMORY`` covariances of ``covs`` (the latest one, the current policy's, always included)."""
     recent = covs[-_COV_MEMORY:]
@@ -1957,7 +2059,31 @@ def monte_carlo(
         X[:, :, k + 1, 0] = xk[..., 0] + dt * u[..., 0] * np.cos(psi) + w[..., 0]
         X[:, :, k + 1, 1] = xk[..., 1] + dt * u[..., 0] * np.sin(psi) + w[..., 1]
         X[:, :, k + 1, 2] = xk[..., 2] + dt * u[..., 1] + w[..., 2]
-    P = X[:, :, 1:, :2]  # (M, R, N, 2)
+    return violation_report(problem, X[:, :, 1:, :2], confidence)
+
+
+def violation_report(
+    problem: CcilqProblem, positions: FloatArray, confidence: float = 0.95
+) -> MonteCarloReport:
+    """The violation rate of every chance constraint of ``problem`` over sampled positions.
+
+    Parameters
+    ----------
+    problem : CcilqProblem
+        Its ``obstacle_clearance`` (``sd(p_i,k) >= c_i,o,k``) and ``pair_distance``
+        (``||p_i,k - p_j,k|| >= d_ij,k``) are the constraints counted, with its ``epsilon``, ``delta``.
+    positions : ndarray, shape (M, R, N, 2)
+        Robot positions of M rollouts at the steps 1..N, m.
+    confidence : float
+        Of the reported one-sided Clopper–Pearson bounds.
+    """
+    P = np.asarray(positions, dtype=float)
+    R, N = problem.n_robots, problem.horizon
+    if P.ndim != 4 or P.shape[1:] != (R, N, 2) or P.shape[0] < 1:
+        raise ProblemDefinitionError(
+            f"violation_report: positions must be (M, {R}, {N}, 2) with M >= 1, got {P.shape}"
+        )
+    M = P.shape[0]
     n_obs = len(problem.obstacles)
     viol_o = np.zeros((R, n_obs, N))
     vel = problem.obstacle_velocities

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from enum import Enum
 
 from jetbot_driver.barrier import BarrierSettings
+from jetbot_driver.controller import TrackingGains
 
 from .exceptions import ScenarioError
 
@@ -332,6 +333,15 @@ class CcilqSettings(RecedingSettings):
         Allowed probability of violating an obstacle constraint at a step (seed eq. 7).
     delta : float
         Allowed probability of violating a robot-robot separation at a step (seed eq. 8).
+    covariance_model : str
+        Which closed loop the chance constraints' covariances describe: ``driver`` (default) the
+        robots as they run, the driver's tracking law (``tracking``, at ``driver_rate_hz``) following
+        the plan (:func:`formation_planner.tracking_covariance.tracking_covariance`); ``game`` the
+        game's own feedback policy ``u = -K x + g`` (seed eq. 9), which no robot executes.
+    driver_rate_hz : float
+        Control rate of the drivers that execute the plans (their ``control_rate_hz``), Hz.
+    tracking : TrackingGains
+        Gains of the drivers' tracking law (their ``gains``; ``config/ros/driver.yaml``).
     soft_weight : float
         Penalty on the part of a margin that the current poses do not allow as a hard constraint,
         per m^2 per step (a robot pushed into a margin by noise is pushed back out).
@@ -412,6 +422,9 @@ class CcilqSettings(RecedingSettings):
     noise_heading: float = _f(0.002, ge=0.0, le=1.0)
     epsilon: float = _f(0.05, gt=0.0, lt=0.5)
     delta: float = _f(0.05, gt=0.0, lt=0.5)
+    covariance_model: str = field(default="driver", metadata={"choices": ("driver", "game")})
+    driver_rate_hz: float = _f(20.0, gt=0.0, le=1000.0)
+    tracking: TrackingGains = field(default_factory=TrackingGains)
     soft_weight: float = _f(200.0, ge=0.0)
     guide_margin: float = _f(0.015, ge=0.0, le=0.5)
     heading_trust: float = _f(0.3, gt=0.0, le=3.2)
@@ -481,6 +494,12 @@ class SimSettings:
         A robot counts as arrived when it is this close to its goal, m.
     process_noise : float
         Standard deviation of the position noise added per second of motion, m / sqrt(s).
+    process_noise_heading : float
+        Standard deviation of the heading noise added per second of motion, rad / sqrt(s) (the
+        planner's ``noise_heading`` per plan step ``dt`` is ``process_noise_heading sqrt(dt)``).
+    process_noise_at_rest : bool
+        Add the process noise to robots that stand still too (as the planners' noise model, seed
+        eq. 5, does); by default only a moving robot drifts.
     pose_noise : float
         Standard deviation of the measured position noise, m (heading noise is this divided by 0.1 m).
     seed : int
@@ -499,6 +518,8 @@ class SimSettings:
     t_max: float | None = None
     goal_tolerance: float = _f(0.02, gt=0.0)
     process_noise: float = _f(0.0, ge=0.0)
+    process_noise_heading: float = _f(0.0, ge=0.0)
+    process_noise_at_rest: bool = False
     pose_noise: float = _f(0.0, ge=0.0)
     seed: int = 0
     barrier: BarrierSettings = field(default_factory=BarrierSettings)

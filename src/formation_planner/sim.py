@@ -6,7 +6,7 @@ Entry points
     Run a scenario with a planner: every ``replan_period`` the planner gets the (noisy) measured poses;
     between replans each robot tracks its plan with the JetBot driver's controller
     (:func:`jetbot_driver.controller.tracking_command`) and moves as an exact unicycle (optional
-    process noise). Returns a :class:`SimResult`.
+    process noise, :func:`add_process_noise`). Returns a :class:`SimResult`.
 :func:`report_dict`
     The ``report.json`` structure of a run.
 
@@ -157,6 +157,23 @@ def barrier_world(scenario: Scenario, t: float = 0.0) -> BarrierWorld:
     )
 
 
+def add_process_noise(state: FloatArray, v: FloatArray, s: SimSettings, rng: np.random.Generator) -> None:
+    """Add one integration step's process noise to the poses ``state`` (P, 3) in place.
+
+    Position: ``N(0, process_noise^2 step)`` per coordinate; heading: ``N(0, process_noise_heading^2
+    step)``; to robots that move (``v != 0``) only, unless ``process_noise_at_rest``. (Nothing is
+    drawn for a zero standard deviation, so runs without heading noise keep their random streams.)
+    """
+    P = state.shape[0]
+    gate = None if s.process_noise_at_rest else (np.abs(v) > 0)
+    if s.process_noise > 0:
+        dp = rng.normal(0.0, s.process_noise * math.sqrt(s.step), (P, 2))
+        state[:, :2] += dp if gate is None else dp * gate[:, None]
+    if s.process_noise_heading > 0:
+        dth = rng.normal(0.0, s.process_noise_heading * math.sqrt(s.step), P)
+        state[:, 2] += dth if gate is None else dth * gate
+
+
 def simulate(
     scenario: Scenario,
     planner: Planner | None = None,
@@ -277,10 +294,7 @@ def simulate(
                 if f.start <= t < f.end:
                     v[r], w[r] = f.v, f.omega
         state = integrate_exact(state, v, w, s.step)
-        if s.process_noise > 0:
-            state[:, :2] += (
-                rng.normal(0.0, s.process_noise * math.sqrt(s.step), (R, 2)) * (np.abs(v) > 0)[:, None]
-            )
+        add_process_noise(state, v, s, rng)
         done = np.linalg.norm(state[:, :2] - goals, axis=1) < s.goal_tolerance
         if (i + 1) % steps_per_sample == 0 or bool(np.all(done)):
             times.append((i + 1) * s.step)

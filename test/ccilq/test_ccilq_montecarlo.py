@@ -1,4 +1,6 @@
-"""Monte Carlo validation: noisy closed-loop rollouts of a solved game under its feedback policy."""
+"""Monte Carlo validation of the game's own model: noisy closed-loop rollouts of a solved game under its
+feedback policy, with the chance constraints' covariances of that policy (``covariance_model: game``).
+(No robot runs that policy: test_ccilq_driver_montecarlo.py checks the plans as the drivers track them.)"""
 
 from __future__ import annotations
 
@@ -12,6 +14,7 @@ from formation_planner.settings import CcilqSettings
 
 N_ROLLOUTS = 3000
 ALPHA = 1e-3  # family-wise error of the check (Bonferroni over every chance constraint)
+GAME = CcilqSettings(cold_time_limit=30.0, covariance_model="game")
 
 
 def _problem() -> CcilqProblem:
@@ -29,7 +32,7 @@ def test_violation_rates_are_within_epsilon_and_delta() -> None:
     constraints), exceeds its epsilon or delta, which a correct solver does with probability below
     1e-3 whatever the seed."""
     pb = _problem()
-    res = solve_ccilq(pb, CcilqSettings(cold_time_limit=30.0))
+    res = solve_ccilq(pb, GAME)
     assert res.status is CcilqStatus.CONVERGED, res.message
     rep = monte_carlo(pb, res, N_ROLLOUTS, np.random.default_rng(12345))
     assert rep.significant_violations(ALPHA) == 0
@@ -41,12 +44,12 @@ def test_violation_rates_are_within_epsilon_and_delta() -> None:
 
 
 def test_without_the_back_off_the_same_check_fails() -> None:
-    """Negative control: solved with epsilon = delta = 0.49 (back-off ~0) the nominal sits on the
-    constraint boundaries and about half the rollouts violate them; judged against 0.05 the check flags
-    them."""
+    """Negative control: solved with epsilon = delta = 0.49 (back-off ~0, but for the solver's 1 mm
+    residual tolerance) the nominal sits about on the constraint boundaries and a fifth to a half of the
+    rollouts violate them; judged against 0.05 the check flags them."""
     loose = dataclasses.replace(_problem(), epsilon=0.49, delta=0.49)
-    res = solve_ccilq(loose, CcilqSettings(cold_time_limit=30.0))
+    res = solve_ccilq(loose, GAME)
     assert res.status is CcilqStatus.CONVERGED, res.message
     rep = monte_carlo(loose, res, 1000, np.random.default_rng(54321))
     assert rep.significant_violations(ALPHA, epsilon=0.05, delta=0.05) > 0
-    assert rep.max_obstacle_rate > 0.3 and rep.max_pair_rate > 0.3
+    assert rep.max_obstacle_rate > 0.15 and rep.max_pair_rate > 0.15  # (the 1 mm residual tolerance stays)
