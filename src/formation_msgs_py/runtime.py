@@ -6,7 +6,14 @@ Entry points
     Declare one ROS parameter per field of a frozen settings dataclass (nested dataclasses become
     dotted names: ``gains.k_x``), with the field's default, and build the dataclass from the values with
     :func:`formation_planner.config.from_mapping` (so a bad value raises an error naming the parameter
-    and the value).
+    and the value). The node names the parameters that are safe to change while it runs (``live``);
+    every other one is declared read-only (``ParameterDescriptor.read_only``: a set is refused). A set
+    of live parameters is validated the same way, whole settings at once, in the node's
+    set-parameters callback (a bad value is refused with the reason in ``SetParametersResult.reason``)
+    and handed to the node's ``apply`` once it is stored.
+:class:`SettingsParameters`
+    The pure part of that (no rclpy): parameter names, defaults, which are live, and
+    :meth:`SettingsParameters.propose` (the settings a set would give, or the reason it is refused).
 :func:`run_nodes`
     The ros2/examples ``executors/composed.py`` pattern: ``rclpy.init(args=sys.argv)`` (so
     ``--ros-args --params-file FILE`` and ``-r __ns:=/x`` work), build the nodes, spin them, and clean up
@@ -27,7 +34,7 @@ import sys
 import threading
 import traceback
 import typing
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from enum import Enum
 from types import FrameType, UnionType
 from typing import Any, TypeVar
@@ -72,7 +79,7 @@ def settings_parameters(cls: type, prefix: str = "") -> dict[str, tuple[Any, str
     return out
 
 
-def _nest(flat: dict[str, Any]) -> dict[str, Any]:
+def _nest(flat: Mapping[str, Any]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for k, v in flat.items():
         parts = k.split(".")
@@ -83,46 +90,221 @@ def _nest(flat: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def declare_settings(node: Any, cls: type[T], where: str = "parameters") -> T:
+def _plain_value(v: Any) -> Any:
+    """A parameter value as from_mapping wants it (rclpy gives arrays as ``array.array``)."""
+    if isinstance(v, (list, tuple)) or type(v).__name__ == "array":
+        return list(v)
+    return v
+
+
+def _constraints(cls: type, prefix: str = "") -> dict[str, str]:
+    """``{parameter name: "> 0, <= 100"}`` from the fields' range metadata (for the descriptors)."""
+    hints = typing.get_type_hints(cls)
+    out: dict[str, str] = {}
+    for f in dataclasses.fields(cls):
+        tp = _field_type(hints[f.name])
+        name = f"{prefix}{f.name}"
+        if dataclasses.is_dataclass(tp) and isinstance(tp, type):
+            out.update(_constraints(tp, name + "."))
+            continue
+        parts = [f"{op} {f.metadata[k]}" for k, op in _OPS if k in f.metadata]
+        if "choices" in f.metadata:
+            parts.append(f"one of {list(f.metadata['choices'])}")
+        out[name] = ", ".join(parts)
+    return out
+
+
+_OPS = (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<="))
+
+
+class SettingsParameters(typing.Generic[T]):
+    """The ROS parameters of a settings dataclass ``cls`` and which of them may change at run time.
+
+    Parameters
+    ----------
+    cls : type
+        A frozen settings dataclass (every field with a default; nested dataclasses are flattened into
+        dotted names).
+    live : iterable of str
+        Parameters safe to change while the node runs: full names (``limits.v_max``) or the name of a
+        nested dataclass field for all of its fields (``gains``). Every other one is read-only.
+    where : str
+        Prefix of error messages (the node's name).
+
+    Raises
+    ------
+    TypeError
+        For a ``live`` entry that names no parameter (a programming error).
+    """
+
+    def __init__(self, cls: type[T], live: typing.Iterable[str] = (), where: str = "parameters") -> None:
+        self.cls = cls
+        self.where = where
+        self.declared = settings_parameters(cls)
+        self.constraints = _constraints(cls)
+        names = set(self.declared)
+        chosen: set[str] = set()
+        for entry in live:
+            hit = {n for n in names if n == entry or n.startswith(entry.rstrip(".") + ".")}
+            if not hit:
+                raise TypeError(f"{cls.__name__}: live parameter {entry!r} is not a parameter")
+            chosen |= hit
+        self.live: frozenset[str] = frozenset(chosen)
+        self.values: dict[str, Any] = {}
+        self.settings: T | None = None
+
+    def read_only(self, name: str) -> bool:
+        return name not in self.live
+
+    def build(self, values: Mapping[str, Any]) -> T:
+        """The settings of these parameter values (``{name: value}``, every declared name).
+
+        Raises
+        ------
+        formation_planner.exceptions.ScenarioError
+            Naming the parameter and the value (``where: parameter limits.v_max must be > 0.0, got
+            -1``).
+        """
+        from formation_planner.config import from_mapping
+        from formation_planner.exceptions import ScenarioError
+
+        try:
+            return from_mapping(
+                self.cls, _nest({k: _plain_value(v) for k, v in values.items()}), "parameters"
+            )
+        except ScenarioError as ex:  # "parameters.limits.v_max must be ..." -> "parameter limits.v_max ..."
+            msg = str(ex).replace("parameters.", "parameter ", 1)
+            raise ScenarioError(f"{self.where}: {msg}") from None
+
+    def start(self, values: Mapping[str, Any]) -> T:
+        """The settings the node starts with (the declared values); raises like :meth:`build`."""
+        settings = self.build(values)
+        self.values = {k: _plain_value(v) for k, v in values.items()}
+        self.settings = settings
+        return settings
+
+    def propose(self, changes: Mapping[str, Any]) -> tuple[T | None, str]:
+        """What a set of ``{name: value}`` would give: ``(settings, "")``, or ``(None, reason)``.
+
+        Names this class did not declare are ignored (other parameters of the node, e.g.
+        ``use_sim_time``); a read-only one is refused (rclpy refuses those before asking, this is the
+        same rule for callers without rclpy).
+        """
+        mine = {k: _plain_value(v) for k, v in changes.items() if k in self.declared}
+        fixed = sorted(k for k in mine if k not in self.live)
+        if fixed:
+            return None, f"read-only parameter(s) {fixed}: set at start-up only (restart the node)"
+        if not mine:
+            assert self.settings is not None
+            return self.settings, ""
+        from formation_planner.exceptions import FormationError
+
+        try:
+            return self.build({**self.values, **mine}), ""
+        except (FormationError, ValueError) as ex:
+            return None, str(ex)
+
+    def commit(self, changes: Mapping[str, Any], settings: T) -> dict[str, Any]:
+        """Record an accepted set; returns the changed ``{name: value}`` of this class's parameters."""
+        mine = {k: _plain_value(v) for k, v in changes.items() if k in self.declared}
+        self.values.update(mine)
+        self.settings = settings
+        return mine
+
+
+def declare_settings(
+    node: Any,
+    cls: type[T],
+    where: str = "parameters",
+    live: typing.Iterable[str] = (),
+    apply: Callable[[T, Mapping[str, Any]], None] | None = None,
+    check: Callable[[T, Mapping[str, Any]], str | None] | None = None,
+) -> T:
     """Declare ``cls``'s fields as parameters of ``node`` and return the validated settings.
 
     Parameters take any type on the wire (``dynamic_typing``): the value is checked by
     ``from_mapping``, which accepts ``1`` for a float and names the parameter in its error.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+    cls : type
+        The settings dataclass.
+    where : str
+        Prefix of error messages (the node's name).
+    live : iterable of str
+        Parameters that may change while the node runs (see :class:`SettingsParameters`); every other
+        parameter is declared read-only. A set of live ones is validated with the whole settings (and
+        by ``check``) in the node's on-set-parameters callback and refused with the reason, else stored
+        and passed to ``apply``.
+    apply : callable ``(settings, changed)``, optional
+        Called after an accepted set (post-set callback, on the executor thread that served the
+        request) with the new settings and the changed ``{name: value}``: the node swaps them into its
+        pure core under its own lock. Required when ``live`` is not empty.
+    check : callable ``(settings, changed) -> reason or None``, optional
+        A node's own refusal (a change the node cannot apply while running), checked after the values.
 
     Raises
     ------
     formation_planner.exceptions.ScenarioError
         For a value of the wrong type or out of range (message: parameter name and value).
     """
-    from rcl_interfaces.msg import ParameterDescriptor
+    from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
     from rclpy.parameter import Parameter
 
-    from formation_planner.config import from_mapping
-    from formation_planner.exceptions import ScenarioError
-
+    params = SettingsParameters(cls, live, where)
+    if params.live and apply is None:
+        raise TypeError("declare_settings: live parameters need an apply callback")
     values: dict[str, Any] = {}
-    for name, (default, doc) in settings_parameters(cls).items():
-        desc = ParameterDescriptor(description=doc, dynamic_typing=True)
+    for name, (default, doc) in params.declared.items():
+        ro = params.read_only(name)
+        note = "read-only: set at start-up" if ro else "live: may be set while the node runs"
+        rng = params.constraints.get(name, "")
+        text = f"{doc} ({note})" if doc else f"({note})"
         if isinstance(default, list) and not default:
-            p = node.declare_parameter(
-                name, Parameter.Type.STRING_ARRAY, ParameterDescriptor(description=doc)
-            )
+            desc = ParameterDescriptor(description=text, read_only=ro, additional_constraints=rng)
+            p = node.declare_parameter(name, Parameter.Type.STRING_ARRAY, desc)
             v = p.value if p.value is not None else []
-        elif default is None:
-            p = node.declare_parameter(name, None, desc)
-            v = p.value
         else:
-            p = node.declare_parameter(name, default, desc)
+            desc = ParameterDescriptor(
+                description=text, dynamic_typing=True, read_only=ro, additional_constraints=rng
+            )
+            p = node.declare_parameter(name, None if default is None else default, desc)
             v = p.value
-        if isinstance(v, (list, tuple)) or type(v).__name__ == "array":
-            v = list(v)
         values[name] = v
-    try:
-        return from_mapping(cls, _nest(values), "parameters")
-    except (
-        ScenarioError
-    ) as ex:  # "parameters.limits.v_max must be ..." -> "parameter limits.v_max must be ..."
-        raise ScenarioError(f"{where}: {str(ex).replace('parameters.', 'parameter ', 1)}") from None
+    settings = params.start(values)
+    if not params.live:
+        return settings
+
+    def on_set(parameters: list[Any]) -> Any:
+        changes = {p.name: p.value for p in parameters}
+        new, why = params.propose(changes)
+        if new is None:
+            return SetParametersResult(successful=False, reason=why)
+        if check is not None:
+            changed = {k: v for k, v in changes.items() if k in params.declared}
+            refusal = check(new, changed) if changed else None
+            if refusal:
+                return SetParametersResult(successful=False, reason=f"{where}: {refusal}")
+        return SetParametersResult(successful=True)
+
+    def post_set(parameters: list[Any]) -> None:
+        changes = {p.name: p.value for p in parameters}
+        new, why = params.propose(changes)
+        if new is None:  # cannot happen: on_set accepted the same values
+            node.get_logger().error(f"parameters stored but not applied: {why}")
+            return
+        changed = params.commit(changes, new)
+        if changed:
+            assert apply is not None
+            apply(new, changed)
+            node.get_logger().info(
+                "parameters set: " + ", ".join(f"{k}={v!r}" for k, v in sorted(changed.items()))
+            )
+
+    node.add_on_set_parameters_callback(on_set)
+    node.add_post_set_parameters_callback(post_set)
+    return settings
 
 
 class _Stop:

@@ -43,7 +43,7 @@ from .plan import Plan, PlanResult, PlanStatus
 from .planner import make_planner
 from .receding import RecedingPlanner, poses_array
 from .scenario import Formation, Scenario
-from .settings import PlannerKind
+from .settings import PlannerKind, RecedingSettings
 from .world import World
 
 #: Seconds a worker may take to start (imports of the solver stack) before a replan stops waiting.
@@ -87,6 +87,9 @@ def _worker(conn: Any) -> None:
                 planner.set_uncontrolled(m[1])
             elif m[0] == "reset":
                 planner.reset()
+            elif m[0] == "settings" and isinstance(planner, RecedingPlanner):
+                planner.set_settings(m[1])  # run-time tuning: the time limits
+                base = m[1]
             elif m[0] == "plan":
                 newest = m
                 if m[5] is not None and isinstance(planner, RecedingPlanner):
@@ -236,6 +239,16 @@ class DeadlinePlanner:
         self.shadow.set_uncontrolled(plain)
         self._uncontrolled = plain
         self._send(("uncontrolled", plain))
+
+    def set_settings(self, settings: RecedingSettings) -> None:
+        """New time limits (:meth:`RecedingPlanner.set_settings`) from the next replan on, here and in
+        the worker (a restarted worker starts with them)."""
+        self.shadow.set_settings(settings)
+        scen = self.shadow.scenario  # what a restarted worker is given (goals in force included)
+        blocks: dict[str, Any] = {self.kind.value: settings}
+        self.shadow.scenario = dataclasses.replace(scen, planner=dataclasses.replace(scen.planner, **blocks))
+        self.scenario = self.shadow.scenario
+        self._send(("settings", settings))
 
     def reset(self) -> None:
         self.shadow.reset()

@@ -223,6 +223,11 @@ class Clearances:
     sep_slack: FloatArray
 
 
+#: Settings a running planner may change (:meth:`RecedingPlanner.set_settings`): its time limits. They
+#: are read at every replan; every other setting shapes state built once (margins, routes, problems).
+RUNTIME_SETTINGS = frozenset({"time_limit", "improve_time_limit", "cold_time_limit"})
+
+
 class RecedingPlanner:
     """What the receding-horizon planners share (see the module docstring).
 
@@ -275,6 +280,30 @@ class RecedingPlanner:
     @property
     def dt(self) -> float:
         return self.settings.dt
+
+    def set_settings(self, settings: RecedingSettings) -> None:
+        """New settings from the next replan on (run-time tuning): only the fields in
+        :data:`RUNTIME_SETTINGS` (the time limits) may differ from the current ones.
+
+        Raises
+        ------
+        ProblemDefinitionError
+            Naming the fields that may not change at run time.
+        """
+        if type(settings) is not type(self.settings):
+            raise ProblemDefinitionError(
+                f"settings of type {type(settings).__name__} for a {type(self.settings).__name__} planner"
+            )
+        fixed = [
+            f.name
+            for f in dataclasses.fields(settings)
+            if f.name not in RUNTIME_SETTINGS and getattr(settings, f.name) != getattr(self.settings, f.name)
+        ]
+        if fixed:
+            raise ProblemDefinitionError(f"planner settings {fixed} cannot change while planning")
+        self.settings = settings
+        if self._sub is not None:
+            self._sub[1].set_settings(settings)
 
     @property
     def cold(self) -> bool:

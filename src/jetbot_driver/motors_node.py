@@ -45,6 +45,19 @@ from .health import motors_report
 from .motor_settings import MotorsNodeSettings
 from .motors import MotorDecision, MotorGate, estop_hold
 
+#: Parameters that may be set while the motors node runs; every other one is read-only (the backend,
+#: its I2C address and channels, the message type, the start-up hold, the watchdog and diagnostics rates).
+#: The command timeout applies from the watchdog's next check, the wheel calibration from the next command.
+LIVE_PARAMETERS = (
+    "cmd_timeout_s",
+    "motors.wheel_separation_m",
+    "motors.wheel_diameter_m",
+    "motors.max_wheel_speed_radps",
+    "motors.left_scale",
+    "motors.right_scale",
+    "motors.min_throttle",
+)
+
 
 class MotorsNode(Node):
     """JetBot motors node.
@@ -69,13 +82,15 @@ class MotorsNode(Node):
         super().__init__(
             names.MOTORS_NODE, namespace=namespace, parameter_overrides=parameter_overrides, **kwargs
         )
-        self.settings: MotorsNodeSettings = declare_settings(self, MotorsNodeSettings, "jetbot_motors")
+        self._lock = threading.Lock()
+        self.settings: MotorsNodeSettings = declare_settings(
+            self, MotorsNodeSettings, "jetbot_motors", live=LIVE_PARAMETERS, apply=self._apply_settings
+        )
         s = self.settings
         self.backend: MotorBackend = backend if backend is not None else make_backend(s.motors)
         self.gate = MotorGate(s.cmd_timeout_s)
         self._t_start = time.monotonic()
         self._estop_seen = False
-        self._lock = threading.Lock()
         self._error: str | None = None
         self._closed = False
         atexit.register(self._zero_at_exit)
@@ -109,6 +124,14 @@ class MotorsNode(Node):
             f"cmd_vel {'TwistStamped' if s.cmd_vel_stamped else 'Twist'}, "
             f"e-stop on {names.ESTOP_TOPIC}"
         )
+
+    def _apply_settings(self, settings: MotorsNodeSettings, changed: Any) -> None:
+        """A live parameter change (validated): the watchdog and the next command use it."""
+        with self._lock:
+            self.settings = settings
+            self.gate.cmd_timeout_s = settings.cmd_timeout_s
+            if hasattr(self.backend, "settings"):
+                self.backend.settings = settings.motors  # the calibration of the next throttles
 
     # -- writing the motors (always under self._lock) ---------------------------------------------------
 

@@ -57,6 +57,23 @@ from .motors import estop_hold
 from .safety import StopReason
 from .settings import DriverSettings
 
+#: Parameters that may be set while the driver runs (``formation-param set``); every other one is
+#: read-only (the control rate and the timers, the message types, the start-up hold, switching the safety
+#: filter off). They take effect at the next control tick.
+LIVE_PARAMETERS = (
+    "timeouts",
+    "limits",
+    "gains",
+    "latency_compensation",
+    "status_period_s",
+    "barrier.obstacle_rate",
+    "barrier.pair_rate",
+    "barrier.obstacle_margin",
+    "barrier.pair_margin",
+    "barrier.own_share",
+    "neighbour_window_s",
+)
+
 #: Zero commands published on shutdown (reliable QoS; a few, in case one is lost on a busy link).
 _SHUTDOWN_ZEROS = 3
 
@@ -91,10 +108,12 @@ class DriverNode(Node):
                 "start `jetbot-motors --ros-args -r __ns:=/<robot id> -p motors.backend:=motorkit` "
                 "beside the driver and move them there (config/ros/motors.yaml)"
             )
-        self.settings: DriverSettings = declare_settings(self, DriverSettings, "jetbot_driver")
+        self._lock = threading.Lock()
+        self.settings: DriverSettings = declare_settings(
+            self, DriverSettings, "jetbot_driver", live=LIVE_PARAMETERS, apply=self._apply_settings
+        )
         s = self.settings
         self.core = DriverCore(s)
-        self._lock = threading.Lock()
         self._closed = False
         import geometry_msgs.msg as gm
 
@@ -147,6 +166,12 @@ class DriverNode(Node):
 
     def now_s(self) -> float:
         return float(self.get_clock().now().nanoseconds) * 1e-9
+
+    def _apply_settings(self, settings: DriverSettings, changed: Any) -> None:
+        """A live parameter change (validated): the next control tick uses it."""
+        with self._lock:
+            self.settings = settings
+            self.core.settings = settings
 
     # -- callbacks ------------------------------------------------------------------------------------
 

@@ -90,6 +90,24 @@ from .tracker import Tracker
 #: Node name (the namespace comes from the constructor or ``-r __ns:=...``).
 NODE_NAME = "overhead_tracker"
 
+#: Parameters that may be set while the tracker runs (the diagnostics thresholds, the annotated image's
+#: rate); every other one is read-only (the source, the files, the synthetic camera: set at start-up).
+LIVE_PARAMETERS = frozenset({"max_latency_ms", "stale_after_s", "image_rate_hz"})
+
+
+def _parameter_value(name: str, tp: type, v: Any) -> Any:
+    """A declared or set value as the field's type (``-p rate_hz:=10`` is a float, ``-p device:=0`` a
+    string); raises ConfigError naming the parameter for anything else."""
+    if tp is tuple:
+        return tuple(str(x) for x in (v or ()))
+    if tp is float and isinstance(v, int) and not isinstance(v, bool):
+        v = float(v)
+    if tp is str and isinstance(v, int) and not isinstance(v, bool):
+        v = str(v)  # -p device:=0
+    if not isinstance(v, tp) or (tp is not bool and isinstance(v, bool)):
+        raise ConfigError(f"parameter {name} must be a {tp.__name__}, got {v!r}")
+    return v
+
 
 def _stamp(ns: int) -> Time:
     return Time(sec=int(ns // 1_000_000_000), nanosec=int(ns % 1_000_000_000))
@@ -265,28 +283,51 @@ class TrackerNode(Node):
         defaults = LiveConfig()
         for f in dataclasses.fields(LiveConfig):
             tp = LiveConfig.parameter_types()[f.name]
-            doc = f.metadata.get("description", "")
+            ro = f.name not in LIVE_PARAMETERS
+            doc = f.metadata.get("description", "") + (
+                " (read-only: set at start-up)" if ro else " (live: may be set while the node runs)"
+            )
             if tp is tuple:
                 try:
                     p = self.declare_parameter(
-                        f.name, Parameter.Type.STRING_ARRAY, ParameterDescriptor(description=doc)
+                        f.name,
+                        Parameter.Type.STRING_ARRAY,
+                        ParameterDescriptor(description=doc, read_only=ro),
                     )
                 except ParameterException as ex:
                     raise ConfigError(f"parameter {f.name} must be a list of strings ({ex})") from None
                 values[f.name] = tuple(str(x) for x in (p.value or ()))
                 continue
-            desc = ParameterDescriptor(description=doc, dynamic_typing=True)
-            v = self.declare_parameter(f.name, getattr(defaults, f.name), desc).value
-            if tp is float and isinstance(v, int) and not isinstance(v, bool):
-                v = float(v)
-            if tp is str and isinstance(v, int) and not isinstance(v, bool):
-                v = str(v)  # -p device:=0
-            if not isinstance(v, tp) or (tp is not bool and isinstance(v, bool)):
-                raise ConfigError(f"parameter {f.name} must be a {tp.__name__}, got {v!r}")
-            values[f.name] = v
+            desc = ParameterDescriptor(description=doc, dynamic_typing=True, read_only=ro)
+            values[f.name] = _parameter_value(
+                f.name, tp, self.declare_parameter(f.name, getattr(defaults, f.name), desc).value
+            )
         cfg = LiveConfig(**values)
         cfg.validate()
+        self.add_on_set_parameters_callback(self._on_set_parameters)
         return cfg
+
+    def _proposed_config(self, parameters: list[Parameter]) -> LiveConfig:
+        """The configuration a set of (live) parameters gives; raises ConfigError naming the value."""
+        types = LiveConfig.parameter_types()
+        changes = {
+            p.name: _parameter_value(p.name, types[p.name], p.value) for p in parameters if p.name in types
+        }
+        cfg = dataclasses.replace(self.config, **changes)
+        cfg.validate()
+        return cfg
+
+    def _on_set_parameters(self, parameters: list[Parameter]) -> Any:
+        """Live parameters (:data:`LIVE_PARAMETERS`) are validated here and take effect at once (the
+        detection thread and the timers read ``self.config`` anew); read-only ones are refused by rclpy."""
+        from rcl_interfaces.msg import SetParametersResult
+
+        try:
+            cfg = self._proposed_config(parameters)
+        except ConfigError as ex:
+            return SetParametersResult(successful=False, reason=str(ex))
+        self.config = cfg  # one reference swap: every reader sees the old or the new configuration
+        return SetParametersResult(successful=True)
 
     def _clock_ns(self) -> int:
         return int(self.get_clock().now().nanoseconds)

@@ -78,6 +78,7 @@ from formation_msgs_py.runtime import declare_settings
 from formation_msgs_py.world import WorldInfo, world_to_json
 
 from ..deadline import DeadlinePlanner
+from ..exceptions import FormationError
 from ..planner import Planner, make_planner
 from ..scenario import Scenario, load_scenario
 from ..world import World
@@ -88,11 +89,9 @@ from .supervisor import Action, PoseSample, Supervisor, Tick
 PROG = "formation-planner"
 
 
-def configured_scenario(settings: PlannerNodeSettings) -> Scenario:
-    """The scenario file of ``settings`` with the overrides applied to the planner that runs."""
-    scen = load_scenario(resolve_config_path(settings.scenario_file, "scenario_file"))
-    kind = scen.planner.kind.value if settings.planner == "scenario" else settings.planner
-    block = getattr(scen.planner, kind)
+def planner_overrides(block: Any, settings: PlannerNodeSettings, kind: str) -> Any:
+    """``block`` (the scenario's ``planner.<kind>`` settings) with the node's ``safety_margin_m`` and
+    ``time_limit_s`` overrides applied and validated (raises ScenarioError naming the values)."""
     over: dict[str, float] = {}
     if settings.safety_margin_m >= 0:
         over["safety_margin"] = settings.safety_margin_m
@@ -103,11 +102,42 @@ def configured_scenario(settings: PlannerNodeSettings) -> Scenario:
             over["improve_time_limit"] = min(block.improve_time_limit, settings.time_limit_s)
         if hasattr(block, "cold_time_limit"):
             over["cold_time_limit"] = max(block.cold_time_limit, settings.time_limit_s)
-    if over:
-        block = dataclasses.replace(block, **over)
-        block.validate(f"planner.{kind} (ROS parameter overrides)")
-        scen = dataclasses.replace(scen, planner=dataclasses.replace(scen.planner, **{kind: block}))
+    if not over:
+        return block
+    new = dataclasses.replace(block, **over)
+    new.validate(f"planner.{kind} (ROS parameter overrides)")
+    return new
+
+
+def configured_scenario(settings: PlannerNodeSettings) -> Scenario:
+    """The scenario file of ``settings`` with the overrides applied to the planner that runs."""
+    scen = load_scenario(resolve_config_path(settings.scenario_file, "scenario_file"))
+    kind = scen.planner.kind.value if settings.planner == "scenario" else settings.planner
+    block = getattr(scen.planner, kind)
+    new = planner_overrides(block, settings, kind)
+    if new is not block:
+        scen = dataclasses.replace(scen, planner=dataclasses.replace(scen.planner, **{kind: new}))
     return scen
+
+
+#: Parameters that may be set while the planner runs (``formation-param set``); every other one is
+#: read-only (the scenario, the planner kind, the margin it plans with, the state file, the periods of
+#: its timers). Time limits and the deadline apply from the next replan (to the planner and to its
+#: deadline worker process), the rest from the next tick; ``deadline_s`` may not switch between 0
+#: (no worker) and a positive deadline while running.
+LIVE_PARAMETERS = (
+    "replan_rate_hz",
+    "pose_timeout_s",
+    "goal_tolerance_m",
+    "goal_hysteresis",
+    "hold_lead_s",
+    "markers_period_s",
+    "time_limit_s",
+    "deadline_s",
+    "goal_state_period_s",
+    "fallback_warn_fraction",
+    "uncontrolled",
+)
 
 
 def world_info(scenario: Scenario, world: World) -> WorldInfo:
@@ -148,9 +178,19 @@ class PlannerNode(Node):
         from std_msgs.msg import Bool, String
         from visualization_msgs.msg import MarkerArray
 
-        self.settings: PlannerNodeSettings = declare_settings(self, PlannerNodeSettings, "formation_planner")
+        self._lock = threading.Lock()
+        self._planner_update: tuple[Any, float] | None = None  # (planner settings, deadline) to apply
+        self.settings: PlannerNodeSettings = declare_settings(
+            self,
+            PlannerNodeSettings,
+            "formation_planner",
+            live=LIVE_PARAMETERS,
+            apply=self._apply_settings,
+            check=self._check_settings,
+        )
         s = self.settings
         scen = configured_scenario(s)
+        self._file_scenario = load_scenario(resolve_config_path(s.scenario_file, "scenario_file"))
         kind = None if s.planner == "scenario" else s.planner
         self.planner: Planner = (
             DeadlinePlanner(scen, kind, deadline=s.deadline_s)
@@ -161,7 +201,6 @@ class PlannerNode(Node):
         kind_settings = getattr(scen.planner, self.planner.kind.value, scen.planner.milp)
         horizon = int(getattr(kind_settings, "horizon", scen.planner.milp.horizon))
         self.supervisor = Supervisor(scen, s, self.planner.kind.value, self.planner.dt, horizon)
-        self._lock = threading.Lock()
         self._stop = threading.Event()
         self._pub_lock = threading.Lock()  # plans are published under it; nothing after the stop plan
         self._closing = False
@@ -222,6 +261,48 @@ class PlannerNode(Node):
     def now_s(self) -> float:
         return float(self.get_clock().now().nanoseconds) * 1e-9
 
+    # -- live parameters (formation_msgs_py.runtime.declare_settings) ---------------------------------
+
+    def _planner_block(self, settings: PlannerNodeSettings) -> Any:
+        """The running planner's settings under ``settings``' overrides (raises ScenarioError)."""
+        kind = self.planner.kind.value
+        return planner_overrides(getattr(self._file_scenario.planner, kind), settings, kind)
+
+    def _check_settings(self, settings: PlannerNodeSettings, changed: Any) -> str | None:
+        if "deadline_s" in changed and (settings.deadline_s > 0) != (self.settings.deadline_s > 0):
+            return (
+                f"deadline_s cannot switch between 0 (solve in the node) and a positive deadline (a "
+                f"worker process) while the planner runs (now {self.settings.deadline_s:g} s): restart it"
+            )
+        try:
+            self._planner_block(settings)
+        except (FormationError, ValueError) as ex:
+            return str(ex)
+        return None
+
+    def _apply_settings(self, settings: PlannerNodeSettings, changed: Any) -> None:
+        """A live change (validated): the supervisor's from its next tick, the planner's (time limits,
+        deadline) from its next replan, in the replan thread (:meth:`_replan_once`)."""
+        block = self._planner_block(settings)
+        with self._lock:
+            self.settings = settings
+            self.supervisor.settings = settings
+            self.supervisor.monitor.settings = settings.uncontrolled
+            self._planner_update = (block, settings.deadline_s)
+
+    def _take_planner_update(self) -> None:
+        """In the replan thread, before the planner is used: apply a live change of its settings."""
+        with self._lock:
+            update, self._planner_update = self._planner_update, None
+        if update is None:
+            return
+        block, deadline = update
+        set_settings = getattr(self.planner, "set_settings", None)
+        if callable(set_settings):
+            set_settings(block)
+        if isinstance(self.planner, DeadlinePlanner) and deadline > 0:
+            self.planner.deadline = deadline
+
     # -- callbacks (never wait for a solve) -----------------------------------------------------------
 
     def _on_pose(self, robot_id: str, msg: Any) -> None:
@@ -257,9 +338,9 @@ class PlannerNode(Node):
     # -- the replan worker ------------------------------------------------------------------------------
 
     def _run(self) -> None:
-        period = 1.0 / self.settings.replan_rate_hz
         next_t = time.monotonic()
         while not self._stop.is_set():
+            period = 1.0 / self.settings.replan_rate_hz  # a live parameter
             try:
                 self._replan_once()
             except Exception as ex:  # keep replanning; report every unexpected failure
@@ -275,6 +356,7 @@ class PlannerNode(Node):
             self._stop.wait(delay)
 
     def _replan_once(self) -> None:
+        self._take_planner_update()
         now = self.now_s()
         with self._lock:
             tick: Tick = self.supervisor.tick(now)

@@ -45,6 +45,20 @@ from .simlab import SimLab
 PROG = "formation-sim-node"
 
 
+#: Parameters that may be set while the simulator runs (the imperfections of the simulated robots and
+#: camera); every other one is read-only (the scenario, the robots, the rate, the seed, what is
+#: published).
+LIVE_PARAMETERS = (
+    "pose_noise_m",
+    "heading_noise_rad",
+    "process_noise",
+    "slip",
+    "cmd_latency_s",
+    "cmd_timeout_s",
+    "pose_latency_s",
+)
+
+
 class SimNode(Node):
     """Simulated lab node (see the module docstring)."""
 
@@ -56,7 +70,9 @@ class SimNode(Node):
         )
         from geometry_msgs.msg import PoseStamped
 
-        self.settings: SimNodeSettings = declare_settings(self, SimNodeSettings, "formation_sim")
+        self.settings: SimNodeSettings = declare_settings(
+            self, SimNodeSettings, "formation_sim", live=LIVE_PARAMETERS, apply=self._apply_settings
+        )
         s = self.settings
         import geometry_msgs.msg as gm
 
@@ -105,6 +121,13 @@ class SimNode(Node):
 
     def now_s(self) -> float:
         return float(self.get_clock().now().nanoseconds) * 1e-9
+
+    def _apply_settings(self, settings: SimNodeSettings, changed: Any) -> None:
+        """A live parameter change (validated; on the executor thread, like every callback of this
+        single-threaded node): the simulated robots use it from the next step on."""
+        self.settings = settings
+        self.lab.advance(self.now_s())  # what happened so far, with the old settings
+        self.lab.settings = settings
 
     def _on_cmd(self, robot_id: str, msg: Any) -> None:
         try:
