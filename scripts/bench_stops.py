@@ -56,8 +56,10 @@ from typing import Any
 from formation_msgs_py import names
 from formation_msgs_py.convert import stamp_to_seconds
 from formation_msgs_py.status import PlannerState, PlannerStatus
-from formation_planner.ros.demo import Launcher, _script, demo_domain_id
+from formation_planner.processes import ChildSpec, ProcessSupervisor, RestartMode, RestartPolicy
+from formation_planner.ros.demo import demo_domain_id
 from formation_planner.ros.goals import scenario_goal
+from formation_planner.ros.lab_config import script as _script
 from formation_planner.ros.settings import REPO_ROOT
 from formation_planner.ros.stops import commands_zero_after, motion_stop
 from formation_planner.scenario import load_scenario
@@ -167,14 +169,19 @@ def one_run(event: str, scen_path: Path, work: Path, k: int) -> list[dict[str, A
     env["ROS_DOMAIN_ID"] = str(demo_domain_id(os.getpid() + 7 * k, os.environ.get("ROS_DOMAIN_ID")))
     env["XDG_STATE_HOME"] = str(run_dir / "state")
     os.environ.update({k2: env[k2] for k2 in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
-    launcher = Launcher(run_dir, env)
-    launcher.start("sim", [*_script("formation-sim-node", "formation_planner.ros.sim_node"), "--ros-args",
-                           "-p", f"scenario_file:={scen_path}", *STAMPED])  # fmt: skip
+    launcher = ProcessSupervisor(run_dir, env)  # no restarts: the events are what is measured
+    once = RestartPolicy(mode=RestartMode.NEVER)
+
+    def start(name: str, cmd: list[str]) -> None:
+        launcher.start_all([ChildSpec(name, cmd, restart=once, required=False)])
+
+    start("sim", [*_script("formation-sim-node", "formation_planner.ros.sim_node"), "--ros-args",
+                  "-p", f"scenario_file:={scen_path}", *STAMPED])  # fmt: skip
     planner = _script("formation-planner", "formation_planner.ros.planner_node")
-    launcher.start("planner", [*planner, "--ros-args", "-p", f"scenario_file:={scen_path}"])
+    start("planner", [*planner, "--ros-args", "-p", f"scenario_file:={scen_path}"])
     for r in ids:
-        launcher.start(f"driver_{r}", [*_script("jetbot-driver", "jetbot_driver.cli"), "--ros-args",
-                                       "-r", f"__ns:=/{r}", *STAMPED])  # fmt: skip
+        start(f"driver_{r}", [*_script("jetbot-driver", "jetbot_driver.cli"), "--ros-args",
+                              "-r", f"__ns:=/{r}", *STAMPED])  # fmt: skip
     console = None
     if event == "estop_console":
         import subprocess
@@ -184,7 +191,7 @@ def one_run(event: str, scen_path: Path, work: Path, k: int) -> list[dict[str, A
             cmd, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
         )
     probe = Probe(ids)
-    procs = {c.name: c.proc for c in launcher.children}
+    procs = {n: c.proc for n, c in launcher.children.items()}
     try:
         if console is not None:
             assert console.stdout is not None
@@ -220,7 +227,7 @@ def one_run(event: str, scen_path: Path, work: Path, k: int) -> list[dict[str, A
             os.kill(procs["planner"].pid, signal.SIGINT)
         elif event == "estop_cli":
             cli = [*_script("formation-estop", "formation_planner.ros.estop_cli"), "--once"]
-            launcher.start("estop", cli)
+            start("estop", cli)
         elif event == "estop_console":
             assert console is not None and console.stdin is not None
             console.stdin.write("\n")
@@ -249,7 +256,7 @@ def one_run(event: str, scen_path: Path, work: Path, k: int) -> list[dict[str, A
             except Exception:
                 console.kill()
         probe.close()
-        launcher.stop_all()
+        launcher.close()
 
 
 def fmt(v: float | None, unit: str) -> str:

@@ -270,6 +270,11 @@ class ProcessSupervisor:
         st.starts += 1
         argv = spec.argv(st.starts)
         env = {**self.env, **(spec.env or {})}
+        if not argv or shutil.which(argv[0], path=env.get("PATH")) is None:
+            st.proc = None
+            st.gave_up = f"cannot start {argv[0] if argv else '(empty command)'}: no such program"
+            self.event(f"{spec.name}: {st.gave_up}")
+            return
         with self.log_path(spec.name).open("ab") as log:
             stamp = datetime.datetime.now().isoformat(timespec="milliseconds")
             log.write(f"\n=== {stamp} start {st.starts} of {spec.name}: {' '.join(argv)}\n".encode())

@@ -6,23 +6,27 @@ Usage::
     formation-demo --scenario config/scenarios/seed_4.yaml --out /tmp/d --pose-noise 0.003 --no-gif
     formation-demo --scenario config/scenarios/seed_4.yaml --out /tmp/c --camera synthetic
 
-What it does:
+It is ``formation-lab --simulate`` (:mod:`formation_planner.ros.lab`) with a goal and a report: the same
+children from :mod:`formation_planner.ros.lab_config`, supervised by the same
+:class:`formation_planner.processes.ProcessSupervisor` (restart with back-off, one log per child in
+``DIR/logs/``, ``DIR/logs/supervisor.log`` for the starts, exits and restarts, ordered stop). What it
+does:
 
-1. starts ``formation-sim-node``, ``formation-planner`` and one ``jetbot-driver`` per robot (namespace
-   = robot id) as separate processes, each in its own process group, logs in ``DIR/logs/``; the
-   simulated robots behave like JetBots running ``jetbot-motors`` with its defaults (they stop
-   ``cmd_timeout_s`` = 0.25 s after their last command, and on ``/formation/estop``); with
-   ``--camera synthetic`` also ``overhead-tracker`` on its synthetic camera, and the simulator then
-   publishes only ``/<id>/ground_truth``: poses reach the planner through rendered frames only;
-2. records the stack's topics in-process (:class:`formation_planner.ros.record.Recorder`) to
-   ``DIR/run.mcap`` (a rosbag2 MCAP recording);
-3. waits until the planner has every robot's pose and every driver reports, then sends the scenario's
-   goal formation on ``/formation/goal`` (explicit slots, the scenario's leader) and waits for it to be
-   accepted;
-4. waits for ``/formation/status`` to say ``goal_reached`` (or ``--time-limit``), records one more
-   second of the robots holding, then stops every process it started (SIGINT, so that the drivers
-   command zero; SIGKILL after 5 s) and closes the recording;
-5. writes ``DIR/report.json`` (the format of ``formation-sim``, trajectories resampled from the
+1. starts ``formation-planner``, ``formation-record`` (to ``DIR/run.mcap``, a rosbag2 MCAP recording
+   of the stack's topics), ``formation-sim-node`` and, per robot (namespace = robot id),
+   ``jetbot-driver`` and ``jetbot-motors`` (backend ``none``: the simulator moves the robot; it stops
+   ``cmd_timeout_s`` = 0.25 s after its last command, and on ``/formation/estop``, as ``jetbot-motors``
+   does); with ``--camera synthetic`` also ``overhead-tracker`` on its synthetic camera, and the
+   simulator then publishes only ``/<id>/ground_truth``: poses reach the planner through rendered
+   frames only;
+2. waits until the planner has every robot's pose, every driver reports and the recorder records,
+   then sends the scenario's goal formation on ``/formation/goal`` (explicit slots, the scenario's
+   leader) and waits for it to be accepted (a planner restarted meanwhile resumes it from its state
+   file, ``DIR/logs/planner_goal.json``);
+3. waits for ``/formation/status`` to say ``goal_reached`` (or ``--time-limit``), records one more
+   second of the robots holding, then stops every process in order (the planner first: its stop
+   plan; then the drivers: their zero command; the recorder last; SIGINT, SIGKILL after 5 s);
+4. writes ``DIR/report.json`` (the format of ``formation-sim``, trajectories resampled from the
    recorded ``/<id>/pose`` messages), ``DIR/trajectories.png`` and ``DIR/animation.gif``.
 
 DDS isolation: the simulated robots use the same topic names as real ones, so the run takes its own
@@ -43,17 +47,29 @@ import ctypes
 import json
 import os
 import signal
-import subprocess
 import sys
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 from formation_msgs_py import names
 from formation_msgs_py.status import PlannerState, PlannerStatus
+
+from ..processes import ProcessSupervisor
+from .lab_config import (
+    LabConfig,
+    NodeSection,
+    RecorderSection,
+    RosSettings,
+    SimulatedLab,
+    base_station_children,
+    isolated_domain_id,
+    lab_environment,
+    script,
+    simulated_robot_children,
+)
 
 PROG = "formation-demo"
 #: Seconds the demo keeps recording after the goal is reached (the robots holding).
@@ -71,69 +87,6 @@ def die_with_parent() -> None:
         return
     with contextlib.suppress(Exception):
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
-
-
-@dataclass
-class Child:
-    name: str
-    cmd: list[str]
-    proc: subprocess.Popen[bytes]
-    log: IO[bytes]
-
-
-class Launcher:
-    """Starts processes in their own process groups and stops every one of them."""
-
-    def __init__(self, log_dir: Path, env: dict[str, str]) -> None:
-        self.log_dir = log_dir
-        self.env = env
-        self.children: list[Child] = []
-        self.exit_codes: dict[str, int | None] | None = None
-
-    def start(self, name: str, cmd: list[str]) -> Child:
-        log = (self.log_dir / f"{name}.log").open("wb")
-        proc = subprocess.Popen(
-            cmd,
-            stdout=log,
-            stderr=subprocess.STDOUT,
-            stdin=subprocess.DEVNULL,
-            env=self.env,
-            start_new_session=True,
-            preexec_fn=die_with_parent,
-        )
-        c = Child(name, cmd, proc, log)
-        self.children.append(c)
-        return c
-
-    def dead(self) -> list[Child]:
-        return [c for c in self.children if c.proc.poll() is not None]
-
-    def stop_all(self, grace: float = STOP_GRACE_S) -> dict[str, int | None]:
-        """SIGINT every process group, SIGKILL what is left after ``grace`` s; returns exit codes.
-        Calling it again returns the same codes."""
-        if self.exit_codes is not None:
-            return self.exit_codes
-        for c in self.children:
-            if c.proc.poll() is None:
-                with contextlib.suppress(ProcessLookupError, PermissionError):
-                    os.killpg(c.proc.pid, signal.SIGINT)
-        end = time.monotonic() + grace
-        for c in self.children:
-            with contextlib.suppress(subprocess.TimeoutExpired):
-                c.proc.wait(timeout=max(0.0, end - time.monotonic()))
-        for c in self.children:
-            with contextlib.suppress(ProcessLookupError, PermissionError):
-                os.killpg(c.proc.pid, signal.SIGKILL)  # the group too, in case a child forked
-            if c.proc.poll() is None:
-                c.proc.wait(timeout=5.0)
-            c.log.close()
-        self.exit_codes = {c.name: c.proc.returncode for c in self.children}
-        return self.exit_codes
-
-
-def _script(name: str, module: str) -> list[str]:
-    exe = Path(sys.executable).parent / name
-    return [str(exe)] if exe.exists() else [sys.executable, "-m", module]
 
 
 #: Marker ids 1..39 are the robots' (40..47 are the floor markers of config/tracker/arena.yaml).
@@ -157,7 +110,7 @@ def synthetic_tracker_command(ids: list[str], out: Path) -> list[str]:
     robots_file.write_text(yaml.safe_dump({"robots": robots}, sort_keys=False))
     params = default_config_dir() / "tracker_synthetic.params.yaml"
     return [
-        *_script("overhead-tracker", "overhead_tracker.cli.tracker"),
+        *script("overhead-tracker", "overhead_tracker.cli.tracker"),
         "--ros-args",
         "--params-file", str(params),
         "-p", f"robots:=[{', '.join(ids)}]",
@@ -167,10 +120,7 @@ def synthetic_tracker_command(ids: list[str], out: Path) -> list[str]:
 
 def demo_domain_id(pid: int, shell_domain: str | None) -> int:
     """A DDS domain for a run: ``pid % 90 + 5``, never the shell's ``ROS_DOMAIN_ID`` (a lab's)."""
-    d = pid % 90 + 5
-    if shell_domain is not None and shell_domain.strip() == str(d):
-        d = (d - 5 + 1) % 90 + 5
-    return d
+    return isolated_domain_id(pid, shell_domain)
 
 
 def ros_environment(domain_id: int | None) -> dict[str, str]:
@@ -180,14 +130,9 @@ def ros_environment(domain_id: int | None) -> dict[str, str]:
     joins the shell's domain (where a real planner or real JetBots may be listening) unless
     ``domain_id`` says so, and discovery stays on this machine.
     """
-    env = dict(os.environ)
     if domain_id is None:
         domain_id = demo_domain_id(os.getpid(), os.environ.get("ROS_DOMAIN_ID"))
-    env["ROS_DOMAIN_ID"] = str(domain_id)
-    env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    env.setdefault("MPLBACKEND", "Agg")
-    env["PYTHONUNBUFFERED"] = "1"
-    return env
+    return lab_environment(os.environ, RosSettings(), domain_id, localhost=True)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -213,6 +158,9 @@ def build_parser() -> argparse.ArgumentParser:
         "simulator's ground truth and the overhead tracker (overhead-tracker, source synthetic)",
     )
     p.add_argument(
+        "--no-motors", action="store_true", help="no jetbot-motors beside the drivers (fewer processes)"
+    )
+    p.add_argument(
         "--domain-id", type=int, help="ROS_DOMAIN_ID of the run (default: from the pid, never the shell's)"
     )
     p.add_argument("--no-gif", action="store_true", help="skip the animation")
@@ -235,6 +183,26 @@ class _Watch:
                 self.drivers[rid] = d
 
 
+def demo_config(scen_path: Path, args: argparse.Namespace, log_dir: Path, bag_path: Path) -> LabConfig:
+    """The lab configuration of a demo run: the planner with the demo's goal tolerance, its goal state
+    file in the logs (so that a restarted planner resumes the demo's goal, and no other run's), the
+    recorder on ``bag_path``, no tracker on a real camera."""
+    params = {
+        "planner": args.planner,
+        "goal_tolerance_m": GOAL_TOLERANCE_M,
+        "goal_state_file": str((log_dir / "planner_goal.json").resolve()),
+        "restore_goal": True,
+    }
+    return LabConfig(
+        scenario_file=str(scen_path),
+        logs=str(log_dir),
+        stop_grace_s=STOP_GRACE_S,
+        planner=NodeSection(parameters=params),
+        tracker=NodeSection(enabled=False),
+        recorder=RecorderSection(out=str(bag_path)),
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of ``formation-demo``."""
     args = build_parser().parse_args(sys.argv[1:] if argv is None else argv)
@@ -251,43 +219,39 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out = Path(args.out)
     log_dir = out / "logs"
-    log_dir.mkdir(parents=True, exist_ok=True)
-    env = ros_environment(args.domain_id)
+    bag_path = out / "run.mcap"
+    ids = list(scen.ids)
+    if args.camera == "synthetic" and len(ids) > MAX_SYNTHETIC_MARKERS:
+        print(
+            f"{PROG}: error: --camera synthetic supports up to {MAX_SYNTHETIC_MARKERS} robots "
+            f"(marker ids 1..{MAX_SYNTHETIC_MARKERS}), the scenario has {len(ids)}",
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        log_dir.mkdir(parents=True, exist_ok=True)
+        (log_dir / "planner_goal.json").unlink(missing_ok=True)  # a fresh run: nothing to resume
+        cfg = demo_config(scen_path, args, log_dir, bag_path)
+        env = ros_environment(args.domain_id)
+        lim = scen.limits
+        sim = SimulatedLab(
+            pose_noise_m=float(args.pose_noise),
+            slip=float(args.slip),
+            cmd_latency_s=float(args.cmd_latency),
+            pose_latency_s=float(args.pose_latency),
+            publish_pose=args.camera != "synthetic",
+            motors=not args.no_motors,
+            limits={"v_max": lim.v_max, "omega_max": lim.omega_max, "v_min": lim.v_min},
+        )
+        tracker = synthetic_tracker_command(ids, out) if args.camera == "synthetic" else False
+        specs = base_station_children(cfg, scen_path, ids, tracker, webview=False)
+        specs += simulated_robot_children(scen_path, ids, sim, cfg.restart)
+        sup = ProcessSupervisor(log_dir, env)
+    except (FormationError, OSError) as ex:
+        print(f"{PROG}: error: {ex}", file=sys.stderr)
+        return 2
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     time_limit = args.time_limit if args.time_limit is not None else plan_duration_hint(scen)
-    ids = list(scen.ids)
-    lim = scen.limits
-    sim_cmd = [
-        *_script("formation-sim-node", "formation_planner.ros.sim_node"),
-        "--ros-args",
-        "-p", f"scenario_file:={scen_path}",
-        "-p", f"pose_noise_m:={float(args.pose_noise)}",
-        "-p", f"slip:={float(args.slip)}",
-        "-p", f"cmd_latency_s:={float(args.cmd_latency)}",
-        "-p", f"pose_latency_s:={float(args.pose_latency)}",
-    ]  # fmt: skip
-    planner_cmd = [
-        *_script("formation-planner", "formation_planner.ros.planner_node"),
-        "--ros-args",
-        "-p", f"scenario_file:={scen_path}",
-        "-p", f"planner:={args.planner}",
-        "-p", f"goal_tolerance_m:={GOAL_TOLERANCE_M}",
-        # the run sends its own goal: keep its state file in its logs, restore nothing
-        "-p", f"goal_state_file:={(log_dir / 'planner_goal.json').resolve()}",
-        "-p", "restore_goal:=false",
-    ]  # fmt: skip
-    tracker_cmd: list[str] | None = None
-    if args.camera == "synthetic":
-        if len(ids) > MAX_SYNTHETIC_MARKERS:
-            print(
-                f"{PROG}: error: --camera synthetic supports up to {MAX_SYNTHETIC_MARKERS} robots "
-                f"(marker ids 1..{MAX_SYNTHETIC_MARKERS}), the scenario has {len(ids)}",
-                file=sys.stderr,
-            )
-            return 2
-        sim_cmd += ["-p", "publish_pose:=false"]
-        tracker_cmd = synthetic_tracker_command(ids, out)
-    launcher = Launcher(log_dir, env)
     stop = {"signal": 0}
 
     def on_signal(signum: int, frame: object) -> None:
@@ -300,30 +264,14 @@ def main(argv: list[str] | None = None) -> int:
         flush=True,
     )
     # Start the processes before this one creates DDS threads (fork with threads is unsafe).
-    launcher.start("sim", sim_cmd)
-    if tracker_cmd is not None:
-        launcher.start("tracker", tracker_cmd)
-    launcher.start("planner", planner_cmd)
-    for rid in ids:
-        launcher.start(
-            f"driver_{rid}",
-            [
-                *_script("jetbot-driver", "jetbot_driver.cli"),
-                "--ros-args",
-                "-r", f"__ns:=/{rid}",
-                "-p", f"limits.v_max:={float(lim.v_max)}",
-                "-p", f"limits.omega_max:={float(lim.omega_max)}",
-                "-p", f"limits.v_min:={float(lim.v_min)}",
-            ],
-        )  # fmt: skip
+    sup.start_all(specs)
     outcome = "not started"
-    status = 3
-    bag_path = out / "run.mcap"
     exit_codes: dict[str, int | None] = {}
     try:
-        outcome = _run(args, scen, ids, launcher, bag_path, time_limit, stop, wall0)
+        outcome = _run(args, scen, ids, sup, time_limit, stop, wall0)
     finally:
-        exit_codes = launcher.stop_all()
+        exit_codes = sup.stop_all(STOP_GRACE_S)
+        sup.close()
         for s, h in old.items():
             signal.signal(s, h)
     if outcome in ("bad_start", "no_goal"):
@@ -350,17 +298,21 @@ def main(argv: list[str] | None = None) -> int:
     return status
 
 
+#: The recorder's node (``formation-record``): the demo sends its goal once it records.
+_RECORD_NODE = names.RECORD_NODE
+
+
 def _run(
     args: argparse.Namespace,
     scen: Any,
     ids: list[str],
-    launcher: Launcher,
-    bag_path: Path,
+    sup: ProcessSupervisor,
     time_limit: float,
     stop: dict[str, int],
     wall0: float,
 ) -> str:
-    """Record, send the goal, wait for the outcome (``goal_reached``, ``time_limit``, ``bad_start``...)."""
+    """Send the goal, wait for the outcome (``goal_reached``, ``time_limit``, ``bad_start``...), keeping
+    the children supervised (restarts) meanwhile."""
     import functools
 
     import rclpy
@@ -371,21 +323,11 @@ def _run(
 
     from formation_msgs_py.qos import profile
 
-    from .bag import BagWriter
     from .goal_cli import GoalSender
     from .goals import scenario_goal
-    from .record import Recorder
 
     rclpy.init(args=[PROG], signal_handler_options=SignalHandlerOptions.NO)
     node = Node(names.DEMO_NODE)
-    writer = BagWriter(bag_path, overwrite=True)
-    topics: dict[str, str | None] = {}
-    for rid in ids:
-        for kind, (msgtype, _) in names.ROBOT_TOPICS.items():
-            topics[names.robot_topic(rid, kind)] = msgtype
-    for t in (names.GOAL_TOPIC, names.STATUS_TOPIC, names.MARKERS_TOPIC):
-        topics[t] = names.FORMATION_TOPICS[t][0]
-    Recorder(node, writer, topics)
     sender = GoalSender(node)
     watch = _Watch()
     for rid in ids:
@@ -399,17 +341,20 @@ def _run(
     executor.add_node(node)
     spinner = threading.Thread(target=executor.spin, name="demo-executor", daemon=True)
     spinner.start()
+    recorded = [names.STATUS_TOPIC, names.GOAL_TOPIC, *names.robot_topics(ids)]
 
     def say(msg: str) -> None:
         if not args.quiet:
             print(f"{PROG}: [{time.monotonic() - wall0:6.1f} s] {msg}", flush=True)
 
+    sup.on_event = say
+
     def broken() -> str | None:
         if stop["signal"]:
             return "interrupted"
-        dead = launcher.dead()
-        if dead:
-            return "process(es) exited early: " + ", ".join(f"{c.name} ({c.proc.returncode})" for c in dead)
+        sup.poll()  # restarts, with back-off
+        if sup.failed:
+            return "process(es) failed: " + ", ".join(f"{n} ({sup.children[n].gave_up})" for n in sup.failed)
         return None
 
     def wait_for(pred: Callable[[], bool], timeout: float) -> bool:
@@ -422,14 +367,21 @@ def _run(
             time.sleep(0.05)
         return False
 
+    def recording() -> bool:
+        return all(
+            any(i.node_name == _RECORD_NODE for i in node.get_subscriptions_info_by_topic(t))
+            for t in recorded
+        )
+
     try:
-        say(f"started {', '.join(c.name for c in launcher.children)}; waiting for the stack")
+        say(f"started {', '.join(sup.children)}; waiting for the stack")
 
         def ready() -> bool:
             st = sender.status
             with watch.lock:
                 drivers = set(watch.drivers)
-            return st is not None and st.state is not PlannerState.WAITING_FOR_POSES and drivers >= set(ids)
+            up = st is not None and st.state is not PlannerState.WAITING_FOR_POSES and drivers >= set(ids)
+            return up and recording()
 
         if not wait_for(ready, args.startup_timeout):
             say(f"the stack did not come up: {broken() or 'timeout'}; last status {sender.status}")
@@ -466,11 +418,9 @@ def _run(
         time.sleep(SETTLE_S)
         return outcome
     finally:
-        launcher.stop_all()  # while still recording: the bag ends with the drivers' zero commands
-        time.sleep(0.3)
+        sup.stop_all(STOP_GRACE_S)  # in order, the recorder last: the bag ends with the robots stopped
         executor.shutdown(timeout_sec=2.0)
         spinner.join(timeout=3.0)
-        writer.close()
         node.destroy_node()
         rclpy.try_shutdown()
 

@@ -168,6 +168,15 @@ def _parameters(raw: Any, where: str) -> Mapping[str, Any]:
 
 def lab_config_from_mapping(data: Mapping[str, Any], where: str = "lab") -> LabConfig:
     """A :class:`LabConfig` from the YAML mapping (raises LabConfigError naming the key)."""
+    try:
+        return _lab_config(data, where)
+    except LabConfigError:
+        raise
+    except FormationError as ex:  # a section's own validate()
+        raise LabConfigError(str(ex)) from None
+
+
+def _lab_config(data: Mapping[str, Any], where: str) -> LabConfig:
     data = dict(_v.as_mapping(data, where))
     sections: dict[str, Any] = {}
     for name, cls in _SECTIONS.items():
@@ -200,7 +209,10 @@ def load_lab_config(path: str | Path) -> LabConfig:
     LabConfigError
         One line naming the file, the key and the value.
     """
-    data = _v.load_yaml(path)
+    try:
+        data = _v.load_yaml(path)
+    except UnicodeDecodeError as ex:
+        raise LabConfigError(f"{path} is not a text file (not UTF-8 at byte {ex.start})") from None
     cfg = lab_config_from_mapping(data, str(path))
     check_files(cfg, str(path))
     return cfg
