@@ -31,3 +31,7 @@
       persist_s: 0.2               # s: beyond a threshold this long -> uncontrolled
       clear_s: 1.0                 # s: within both thresholds this long -> controlled again
       grace_s: 1.0                 # s: nothing judged this long after the e-stop is released
+    goal_pose:                     # a PoseStamped on /formation/goal_pose (RViz/Foxglove "2D Goal Pose") places
+      shape: V                     #   this shape (line, column, triangle, diamond, square, V) at the pose,
+      spacing_m: 0.55              #   m, facing its heading; the last accepted JSON shape goal sets all three
+      leader: auto                 #   robot id, or auto: the leader in force

@@ -13,6 +13,9 @@ topic                     type                             meaning
 ``/<id>/ground_truth``    geometry_msgs/PoseStamped        simulator truth (for the synthetic camera)
 ``/<id>/driver_status``   std_msgs/String (JSON)           driver state and why it stops (safety gate)
 ``/formation/goal``       std_msgs/String (JSON)           goal formation (see formation_msgs_py.goal)
+``/formation/goal_pose``  geometry_msgs/PoseStamped        the current formation shape placed at a pose
+                                                           in ``world`` (RViz/Foxglove "2D Goal Pose";
+                                                           formation_msgs_py.goal_pose)
 ``/formation/status``     std_msgs/String (JSON)           planner state, solve times, rejections
 ``/formation/markers``    visualization_msgs/MarkerArray   obstacles, plans, goal slots (RViz)
 ``/tracker/status``       std_msgs/String (JSON)           tracker frame rate, latency, robots seen
@@ -46,6 +49,7 @@ from dataclasses import dataclass
 WORLD_FRAME = "world"
 
 GOAL_TOPIC = "/formation/goal"
+GOAL_POSE_TOPIC = "/formation/goal_pose"
 STATUS_TOPIC = "/formation/status"
 MARKERS_TOPIC = "/formation/markers"
 TRACKER_STATUS_TOPIC = "/tracker/status"
@@ -102,6 +106,10 @@ CMD_QOS = QosSettings(depth=5, reliable=True, transient_local=False)
 #: transient local too: a planner that (re)starts while a goal sender still publishes gets its goal.
 GOAL_QOS = QosSettings(depth=5, reliable=True, transient_local=True, latched_subscribers=True)
 STATUS_QOS = QosSettings(depth=5, reliable=True, transient_local=True)
+#: Goal poses: what RViz's and Foxglove's goal tools publish (reliable, volatile). The planner's
+#: subscription is best effort (:data:`GOAL_POSE_SUBSCRIPTION_QOS`), which matches any publisher.
+GOAL_POSE_QOS = QosSettings(depth=5, reliable=True, transient_local=False)
+GOAL_POSE_SUBSCRIPTION_QOS = QosSettings(depth=5, reliable=False, transient_local=False)
 MARKERS_QOS = QosSettings(depth=1, reliable=True, transient_local=True)
 IMAGE_QOS = QosSettings(depth=2, reliable=False, transient_local=False)
 #: Emergency stop: reliable and transient local on both sides, so a node that starts (or restarts)
@@ -178,6 +186,7 @@ ROBOT_TOPICS: dict[str, tuple[str, QosSettings]] = {
 #: Stack-wide topics -> (message type, publisher QoS).
 FORMATION_TOPICS: dict[str, tuple[str, QosSettings]] = {
     GOAL_TOPIC: (STRING_TYPE, GOAL_QOS),
+    GOAL_POSE_TOPIC: (POSE_TYPE, GOAL_POSE_QOS),
     STATUS_TOPIC: (STRING_TYPE, STATUS_QOS),
     MARKERS_TOPIC: (MARKERS_TYPE, MARKERS_QOS),
     TRACKER_STATUS_TOPIC: (STRING_TYPE, STATUS_QOS),

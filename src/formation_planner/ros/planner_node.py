@@ -15,6 +15,9 @@ topic                      type                             direction
 ``<id>/pose``              geometry_msgs/PoseStamped        subscribed, every robot of the scenario
 ``formation/goal``         std_msgs/String (JSON)           subscribed (:mod:`formation_msgs_py.goal`),
                                                             transient local
+``formation/goal_pose``    geometry_msgs/PoseStamped        subscribed (:mod:`formation_msgs_py.goal_pose`:
+                                                            the ``goal_pose.*`` shape placed at the pose),
+                                                            best effort (matches RViz and Foxglove)
 ``/formation/estop``       std_msgs/Bool                    subscribed (absolute: one stop for all),
                                                             transient local
 ``<id>/plan``              nav_msgs/Path                    published per replan (or hold)
@@ -73,6 +76,8 @@ from formation_msgs_py.convert import (
     string_msg,
     t0_ns_on_grid,
 )
+from formation_msgs_py.goal import GoalError
+from formation_msgs_py.goal_pose import goal_from_pose
 from formation_msgs_py.qos import profile
 from formation_msgs_py.runtime import declare_settings
 from formation_msgs_py.world import WorldInfo, world_to_json
@@ -137,6 +142,7 @@ LIVE_PARAMETERS = (
     "goal_state_period_s",
     "fallback_warn_fraction",
     "uncontrolled",
+    "goal_pose",
 )
 
 
@@ -235,6 +241,12 @@ class PlannerNode(Node):
             profile(names.subscription_qos(names.GOAL_QOS)),
         )
         self.create_subscription(
+            PoseStamped,
+            names.relative(names.GOAL_POSE_TOPIC),
+            self._on_goal_pose,
+            profile(names.GOAL_POSE_SUBSCRIPTION_QOS),
+        )
+        self.create_subscription(
             Bool, names.ESTOP_TOPIC, self._on_estop, profile(names.subscription_qos(names.ESTOP_QOS))
         )
         self._diag_pub = self.create_publisher(
@@ -269,6 +281,11 @@ class PlannerNode(Node):
         return planner_overrides(getattr(self._file_scenario.planner, kind), settings, kind)
 
     def _check_settings(self, settings: PlannerNodeSettings, changed: Any) -> str | None:
+        leader = settings.goal_pose.leader
+        if leader != "auto" and leader not in self.scenario.ids:
+            return (
+                f"goal_pose.leader {leader!r} is not a robot; robots are {list(self.scenario.ids)} (or auto)"
+            )
         if "deadline_s" in changed and (settings.deadline_s > 0) != (self.settings.deadline_s > 0):
             return (
                 f"deadline_s cannot switch between 0 (solve in the node) and a positive deadline (a "
@@ -330,10 +347,57 @@ class PlannerNode(Node):
         now = self.now_s()
         with self._lock:
             ok, why = self.supervisor.on_goal_text(str(msg.data), now)
+            resolved = self.supervisor.goal if ok else None
         if ok:
             self.get_logger().info(why)
         else:
             self.get_logger().warning(f"goal rejected: {why}")
+        if resolved is not None and resolved.request.kind == "shape":
+            self._remember_shape(resolved)
+
+    def _on_goal_pose(self, msg: Any) -> None:
+        """A goal pose (RViz/Foxglove "2D Goal Pose"): the formation of ``goal_pose.*`` placed there."""
+        gp = self.settings.goal_pose
+        now = self.now_s()
+        st = msg.header.stamp
+        gid = f"goal_pose@{int(st.sec)}.{int(st.nanosec):09d}"
+        p, q = msg.pose.position, msg.pose.orientation
+        try:
+            req = goal_from_pose(
+                str(msg.header.frame_id),
+                (p.x, p.y, p.z),
+                (q.x, q.y, q.z, q.w),
+                gp.shape,
+                gp.spacing_m,
+                None if gp.leader == "auto" else gp.leader,
+                gid,
+            )
+        except GoalError as ex:
+            with self._lock:
+                self.supervisor.reject_goal(str(ex), gid, now)
+            self.get_logger().warning(f"goal pose rejected: {ex}")
+            return
+        with self._lock:
+            ok, why = self.supervisor.on_goal_text(req.to_json(), now, source="goal_pose")
+        if ok:
+            self.get_logger().info(f"goal pose: {why}")
+        else:
+            self.get_logger().warning(f"goal pose rejected: {why}")
+
+    def _remember_shape(self, resolved: Any) -> None:
+        """An accepted JSON shape goal sets the shape a goal pose places (the ``goal_pose.*``
+        parameters, so that they show what the next goal pose does)."""
+        req = resolved.request
+        result = self.set_parameters(
+            [
+                Parameter("goal_pose.shape", value=str(req.shape)),
+                Parameter("goal_pose.spacing_m", value=float(req.spacing)),
+                Parameter("goal_pose.leader", value=str(resolved.formation.leader)),
+            ]
+        )
+        refused = [r.reason for r in result if not r.successful]
+        if refused:
+            self.get_logger().warning(f"goal_pose parameters not updated: {refused[0]}")
 
     # -- the replan worker ------------------------------------------------------------------------------
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from formation_msgs_py.goal import DEFAULT_SPACING_M, SHAPES
 from jetbot_driver.motor_settings import CMD_TIMEOUT_META, MotorsNodeSettings
 
 from ..exceptions import ScenarioError
@@ -34,6 +35,25 @@ def resolve_config_path(value: str, key: str) -> Path:
         if cand.is_file():
             return cand.resolve()
     raise ScenarioError(f"{key}: no file {value!r} (looked in {Path.cwd()} and {REPO_ROOT})")
+
+
+@dataclass(frozen=True)
+class GoalPoseSettings:
+    """How a goal pose on ``/formation/goal_pose`` becomes a goal (:mod:`formation_msgs_py.goal_pose`).
+
+    Attributes
+    ----------
+    shape : str
+        The shape placed at the pose (``V`` works for any number of robots).
+    spacing_m : float
+        Distance between neighbouring slots, m.
+    leader : str
+        Formation leader (``auto``: the one in force).
+    """
+
+    shape: str = field(default="V", metadata={"choices": SHAPES})
+    spacing_m: float = field(default=DEFAULT_SPACING_M, metadata={"gt": 0.0, "le": 10.0})
+    leader: str = "auto"
 
 
 @dataclass(frozen=True)
@@ -90,6 +110,8 @@ class PlannerNodeSettings:
         The diagnostics warn when more than this fraction of the recent replans fell back.
     uncontrolled : UncontrolledSettings
         When a robot counts as not following its plan (:mod:`formation_planner.ros.tracking`).
+    goal_pose : GoalPoseSettings
+        The formation a goal pose places (the last accepted JSON ``shape`` goal sets it).
     """
 
     scenario_file: str = DEFAULT_SCENARIO
@@ -111,6 +133,7 @@ class PlannerNodeSettings:
     diagnostics_period_s: float = field(default=1.0, metadata={"gt": 0.0})
     fallback_warn_fraction: float = field(default=0.25, metadata={"ge": 0.0, "le": 1.0})
     uncontrolled: UncontrolledSettings = field(default_factory=UncontrolledSettings)
+    goal_pose: GoalPoseSettings = field(default_factory=GoalPoseSettings)
 
 
 @dataclass(frozen=True)

@@ -217,9 +217,10 @@ class Supervisor:
     def positions(self) -> dict[str, tuple[float, float]]:
         return {k: (p.x, p.y) for k, p in self.poses.items()}
 
-    def on_goal_text(self, text: str, now: float) -> tuple[bool, str]:
-        """A ``/formation/goal`` message: accept it (it takes force at the next tick) or reject it with a
-        reason, keeping the goal in force. Returns ``(accepted, reason or summary)``."""
+    def on_goal_text(self, text: str, now: float, source: str = "topic") -> tuple[bool, str]:
+        """A ``/formation/goal`` message (or a goal pose as its JSON, ``source`` ``goal_pose``): accept it
+        (it takes force at the next tick) or reject it with a reason, keeping the goal in force. Returns
+        ``(accepted, reason or summary)``."""
         self.goals_received += 1
         try:
             resolved = goal_from_text(
@@ -233,8 +234,14 @@ class Supervisor:
                 "at": now,
             }
             return False, str(ex)
-        self._accept(resolved, "topic", now)
+        self._accept(resolved, source, now)
         return True, f"goal {self.goals_received} accepted: {self.goal_info}"
+
+    def reject_goal(self, reason: str, goal_id: str | None, now: float) -> None:
+        """A goal message that is rejected before it is a goal (a goal pose in the wrong frame, NaN):
+        counted and reported like any rejection."""
+        self.goals_received += 1
+        self.last_rejection = {"seq": self.goals_received, "id": goal_id, "reason": reason, "at": now}
 
     def _accept(self, resolved: ResolvedGoal, source: str, now: float) -> None:
         self.goal = resolved
