@@ -44,6 +44,47 @@ def test_parameter_file_lists_every_parameter_with_its_default(name, cls):
         assert values[k] == v, f"{name}.yaml: {k} is {values[k]!r}, the default is {v!r}"
 
 
+def live_marks(name: str) -> dict[str, bool]:
+    """``{parameter: marked (live)}`` of each value line of config/ros/<name>.yaml."""
+    import re
+
+    key = re.compile(r"^(\s*)([A-Za-z_][A-Za-z0-9_]*):(.*)$")
+    out: dict[str, bool] = {}
+    stack: list[tuple[int, str]] = []
+    for line in (REPO / "config" / "ros" / f"{name}.yaml").read_text().splitlines():
+        m = key.match(line)
+        if not m:
+            continue
+        indent, k, rest = len(m.group(1)), m.group(2), m.group(3)
+        while stack and stack[-1][0] >= indent:
+            stack.pop()
+        path = [p for _, p in stack if p != "ros__parameters"]
+        stack.append((indent, k))
+        if rest.split("#")[0].strip():
+            out[".".join([*path, k])] = "(live)" in rest
+    return out
+
+
+@pytest.mark.parametrize(
+    ("name", "module", "cls"),
+    [
+        ("driver", "jetbot_driver.node", DriverSettings),
+        ("motors", "jetbot_driver.motors_node", MotorsNodeSettings),
+        ("planner", "formation_planner.ros.planner_node", PlannerNodeSettings),
+        ("sim", "formation_planner.ros.sim_node", SimNodeSettings),
+    ],
+)
+def test_parameter_files_mark_exactly_the_live_parameters(name, module, cls):
+    import importlib
+
+    from formation_msgs_py.runtime import SettingsParameters
+
+    live = SettingsParameters(cls, importlib.import_module(module).LIVE_PARAMETERS).live
+    marks = live_marks(name)
+    assert set(marks) == set(settings_parameters(cls))
+    assert {k for k, v in marks.items() if v} == live
+
+
 @pytest.mark.ros
 def test_driver_reads_a_params_file_and_overrides(procs: Procs):
     procs.start(
