@@ -199,3 +199,28 @@ def test_ccilq_planner_honours_its_time_limit_override_at_start_and_live(probe: 
         stop["now"] = True
         feeder.join(timeout=2.0)
         node.on_shutdown()
+
+
+def test_tracker_thresholds_are_live_and_its_source_is_read_only(probe: Probe):
+    from overhead_tracker.node import TrackerNode
+
+    tracker = TrackerNode(
+        namespace="/ptrk",
+        parameter_overrides=[Parameter("source", value="synthetic"), Parameter("robots", value=["jetbot1"])],
+        context=probe.ctx,
+    )
+    probe.add(tracker)
+    res = set_remote(probe, "/ptrk/overhead_tracker", max_latency_ms=40.0, stale_after_s=5.0)
+    assert res.successful, res.reason
+    assert (
+        tracker.config.max_latency_ms == 40.0 and tracker.config.stale_after_s == 5.0
+    )  # what the next report uses
+    for values, why in [
+        ({"source": "device"}, "read-only"),
+        ({"rate_hz": 5.0}, "read-only"),
+        ({"stale_after_s": 0.0}, "parameter stale_after_s must be > 0"),
+        ({"max_latency_ms": "slow"}, "parameter max_latency_ms must be a float"),
+    ]:
+        res = set_remote(probe, "/ptrk/overhead_tracker", **values)
+        assert not res.successful and why in res.reason, res.reason
+    assert tracker.config.max_latency_ms == 40.0 and tracker.config.source == "synthetic"
