@@ -15,6 +15,9 @@ topic                      type                             direction
 ``<id>/pose``              geometry_msgs/PoseStamped        subscribed, every robot of the scenario
 ``formation/goal``         std_msgs/String (JSON)           subscribed (:mod:`formation_msgs_py.goal`),
                                                             transient local
+``formation/goal_pose``    geometry_msgs/PoseStamped        subscribed (:mod:`formation_msgs_py.goal_pose`:
+                                                            the ``goal_pose.*`` shape placed at the pose),
+                                                            best effort (matches RViz and Foxglove)
 ``/formation/estop``       std_msgs/Bool                    subscribed (absolute: one stop for all),
                                                             transient local
 ``<id>/plan``              nav_msgs/Path                    published per replan (or hold)
@@ -73,11 +76,14 @@ from formation_msgs_py.convert import (
     string_msg,
     t0_ns_on_grid,
 )
+from formation_msgs_py.goal import GoalError
+from formation_msgs_py.goal_pose import goal_from_pose
 from formation_msgs_py.qos import profile
 from formation_msgs_py.runtime import declare_settings
 from formation_msgs_py.world import WorldInfo, world_to_json
 
 from ..deadline import DeadlinePlanner
+from ..exceptions import FormationError
 from ..planner import Planner, make_planner
 from ..scenario import Scenario, load_scenario
 from ..world import World
@@ -88,11 +94,9 @@ from .supervisor import Action, PoseSample, Supervisor, Tick
 PROG = "formation-planner"
 
 
-def configured_scenario(settings: PlannerNodeSettings) -> Scenario:
-    """The scenario file of ``settings`` with the overrides applied to the planner that runs."""
-    scen = load_scenario(resolve_config_path(settings.scenario_file, "scenario_file"))
-    kind = scen.planner.kind.value if settings.planner == "scenario" else settings.planner
-    block = getattr(scen.planner, kind)
+def planner_overrides(block: Any, settings: PlannerNodeSettings, kind: str) -> Any:
+    """``block`` (the scenario's ``planner.<kind>`` settings) with the node's ``safety_margin_m`` and
+    ``time_limit_s`` overrides applied and validated (raises ScenarioError naming the values)."""
     over: dict[str, float] = {}
     if settings.safety_margin_m >= 0:
         over["safety_margin"] = settings.safety_margin_m
@@ -103,11 +107,43 @@ def configured_scenario(settings: PlannerNodeSettings) -> Scenario:
             over["improve_time_limit"] = min(block.improve_time_limit, settings.time_limit_s)
         if hasattr(block, "cold_time_limit"):
             over["cold_time_limit"] = max(block.cold_time_limit, settings.time_limit_s)
-    if over:
-        block = dataclasses.replace(block, **over)
-        block.validate(f"planner.{kind} (ROS parameter overrides)")
-        scen = dataclasses.replace(scen, planner=dataclasses.replace(scen.planner, **{kind: block}))
+    if not over:
+        return block
+    new = dataclasses.replace(block, **over)
+    new.validate(f"planner.{kind} (ROS parameter overrides)")
+    return new
+
+
+def configured_scenario(settings: PlannerNodeSettings) -> Scenario:
+    """The scenario file of ``settings`` with the overrides applied to the planner that runs."""
+    scen = load_scenario(resolve_config_path(settings.scenario_file, "scenario_file"))
+    kind = scen.planner.kind.value if settings.planner == "scenario" else settings.planner
+    block = getattr(scen.planner, kind)
+    new = planner_overrides(block, settings, kind)
+    if new is not block:
+        scen = dataclasses.replace(scen, planner=dataclasses.replace(scen.planner, **{kind: new}))
     return scen
+
+
+#: Parameters that may be set while the planner runs (``formation-param set``); every other one is
+#: read-only (the scenario, the planner kind, the margin it plans with, the state file, the periods of
+#: its timers). Time limits and the deadline apply from the next replan (to the planner and to its
+#: deadline worker process), the rest from the next tick; ``deadline_s`` may not switch between 0
+#: (no worker) and a positive deadline while running.
+LIVE_PARAMETERS = (
+    "replan_rate_hz",
+    "pose_timeout_s",
+    "goal_tolerance_m",
+    "goal_hysteresis",
+    "hold_lead_s",
+    "markers_period_s",
+    "time_limit_s",
+    "deadline_s",
+    "goal_state_period_s",
+    "fallback_warn_fraction",
+    "uncontrolled",
+    "goal_pose",
+)
 
 
 def world_info(scenario: Scenario, world: World) -> WorldInfo:
@@ -148,9 +184,19 @@ class PlannerNode(Node):
         from std_msgs.msg import Bool, String
         from visualization_msgs.msg import MarkerArray
 
-        self.settings: PlannerNodeSettings = declare_settings(self, PlannerNodeSettings, "formation_planner")
+        self._lock = threading.Lock()
+        self._planner_update: tuple[Any, float] | None = None  # (planner settings, deadline) to apply
+        self.settings: PlannerNodeSettings = declare_settings(
+            self,
+            PlannerNodeSettings,
+            "formation_planner",
+            live=LIVE_PARAMETERS,
+            apply=self._apply_settings,
+            check=self._check_settings,
+        )
         s = self.settings
         scen = configured_scenario(s)
+        self._file_scenario = load_scenario(resolve_config_path(s.scenario_file, "scenario_file"))
         kind = None if s.planner == "scenario" else s.planner
         self.planner: Planner = (
             DeadlinePlanner(scen, kind, deadline=s.deadline_s)
@@ -161,7 +207,6 @@ class PlannerNode(Node):
         kind_settings = getattr(scen.planner, self.planner.kind.value, scen.planner.milp)
         horizon = int(getattr(kind_settings, "horizon", scen.planner.milp.horizon))
         self.supervisor = Supervisor(scen, s, self.planner.kind.value, self.planner.dt, horizon)
-        self._lock = threading.Lock()
         self._stop = threading.Event()
         self._pub_lock = threading.Lock()  # plans are published under it; nothing after the stop plan
         self._closing = False
@@ -196,6 +241,12 @@ class PlannerNode(Node):
             profile(names.subscription_qos(names.GOAL_QOS)),
         )
         self.create_subscription(
+            PoseStamped,
+            names.relative(names.GOAL_POSE_TOPIC),
+            self._on_goal_pose,
+            profile(names.GOAL_POSE_SUBSCRIPTION_QOS),
+        )
+        self.create_subscription(
             Bool, names.ESTOP_TOPIC, self._on_estop, profile(names.subscription_qos(names.ESTOP_QOS))
         )
         self._diag_pub = self.create_publisher(
@@ -221,6 +272,53 @@ class PlannerNode(Node):
 
     def now_s(self) -> float:
         return float(self.get_clock().now().nanoseconds) * 1e-9
+
+    # -- live parameters (formation_msgs_py.runtime.declare_settings) ---------------------------------
+
+    def _planner_block(self, settings: PlannerNodeSettings) -> Any:
+        """The running planner's settings under ``settings``' overrides (raises ScenarioError)."""
+        kind = self.planner.kind.value
+        return planner_overrides(getattr(self._file_scenario.planner, kind), settings, kind)
+
+    def _check_settings(self, settings: PlannerNodeSettings, changed: Any) -> str | None:
+        leader = settings.goal_pose.leader
+        if leader != "auto" and leader not in self.scenario.ids:
+            return (
+                f"goal_pose.leader {leader!r} is not a robot; robots are {list(self.scenario.ids)} (or auto)"
+            )
+        if "deadline_s" in changed and (settings.deadline_s > 0) != (self.settings.deadline_s > 0):
+            return (
+                f"deadline_s cannot switch between 0 (solve in the node) and a positive deadline (a "
+                f"worker process) while the planner runs (now {self.settings.deadline_s:g} s): restart it"
+            )
+        try:
+            self._planner_block(settings)
+        except (FormationError, ValueError) as ex:
+            return str(ex)
+        return None
+
+    def _apply_settings(self, settings: PlannerNodeSettings, changed: Any) -> None:
+        """A live change (validated): the supervisor's from its next tick, the planner's (time limits,
+        deadline) from its next replan, in the replan thread (:meth:`_replan_once`)."""
+        block = self._planner_block(settings)
+        with self._lock:
+            self.settings = settings
+            self.supervisor.settings = settings
+            self.supervisor.monitor.settings = settings.uncontrolled
+            self._planner_update = (block, settings.deadline_s)
+
+    def _take_planner_update(self) -> None:
+        """In the replan thread, before the planner is used: apply a live change of its settings."""
+        with self._lock:
+            update, self._planner_update = self._planner_update, None
+        if update is None:
+            return
+        block, deadline = update
+        set_settings = getattr(self.planner, "set_settings", None)
+        if callable(set_settings):
+            set_settings(block)
+        if isinstance(self.planner, DeadlinePlanner) and deadline > 0:
+            self.planner.deadline = deadline
 
     # -- callbacks (never wait for a solve) -----------------------------------------------------------
 
@@ -249,17 +347,64 @@ class PlannerNode(Node):
         now = self.now_s()
         with self._lock:
             ok, why = self.supervisor.on_goal_text(str(msg.data), now)
+            resolved = self.supervisor.goal if ok else None
         if ok:
             self.get_logger().info(why)
         else:
             self.get_logger().warning(f"goal rejected: {why}")
+        if resolved is not None and resolved.request.kind == "shape":
+            self._remember_shape(resolved)
+
+    def _on_goal_pose(self, msg: Any) -> None:
+        """A goal pose (RViz/Foxglove "2D Goal Pose"): the formation of ``goal_pose.*`` placed there."""
+        gp = self.settings.goal_pose
+        now = self.now_s()
+        st = msg.header.stamp
+        gid = f"goal_pose@{int(st.sec)}.{int(st.nanosec):09d}"
+        p, q = msg.pose.position, msg.pose.orientation
+        try:
+            req = goal_from_pose(
+                str(msg.header.frame_id),
+                (p.x, p.y, p.z),
+                (q.x, q.y, q.z, q.w),
+                gp.shape,
+                gp.spacing_m,
+                None if gp.leader == "auto" else gp.leader,
+                gid,
+            )
+        except GoalError as ex:
+            with self._lock:
+                self.supervisor.reject_goal(str(ex), gid, now)
+            self.get_logger().warning(f"goal pose rejected: {ex}")
+            return
+        with self._lock:
+            ok, why = self.supervisor.on_goal_text(req.to_json(), now, source="goal_pose")
+        if ok:
+            self.get_logger().info(f"goal pose: {why}")
+        else:
+            self.get_logger().warning(f"goal pose rejected: {why}")
+
+    def _remember_shape(self, resolved: Any) -> None:
+        """An accepted JSON shape goal sets the shape a goal pose places (the ``goal_pose.*``
+        parameters, so that they show what the next goal pose does)."""
+        req = resolved.request
+        result = self.set_parameters(
+            [
+                Parameter("goal_pose.shape", value=str(req.shape)),
+                Parameter("goal_pose.spacing_m", value=float(req.spacing)),
+                Parameter("goal_pose.leader", value=str(resolved.formation.leader)),
+            ]
+        )
+        refused = [r.reason for r in result if not r.successful]
+        if refused:
+            self.get_logger().warning(f"goal_pose parameters not updated: {refused[0]}")
 
     # -- the replan worker ------------------------------------------------------------------------------
 
     def _run(self) -> None:
-        period = 1.0 / self.settings.replan_rate_hz
         next_t = time.monotonic()
         while not self._stop.is_set():
+            period = 1.0 / self.settings.replan_rate_hz  # a live parameter
             try:
                 self._replan_once()
             except Exception as ex:  # keep replanning; report every unexpected failure
@@ -275,6 +420,7 @@ class PlannerNode(Node):
             self._stop.wait(delay)
 
     def _replan_once(self) -> None:
+        self._take_planner_update()
         now = self.now_s()
         with self._lock:
             tick: Tick = self.supervisor.tick(now)
