@@ -16,3 +16,5 @@
     publish_pose: true             # false: poses only from a tracker rendering /<id>/ground_truth
     publish_ground_truth: true     # publish the true pose on /<id>/ground_truth
     cmd_vel_stamped: false         # true: subscribe to TwistStamped commands
+    obstacle_rate_hz: 10.0         # Hz: the scenario's moving/appearing obstacles on /formation/obstacles (0: off)
+    obstacle_clock: first_motion   # their clock starts at the first non-zero command (or: start)

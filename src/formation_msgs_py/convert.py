@@ -14,6 +14,9 @@ robot), :func:`path_from_arrays`, :func:`path_to_arrays` (a Path back to times, 
 feedforward inputs of :func:`infer_inputs`).
 Commands: :func:`twist_to_msg`, :func:`twist_from_msg` (``Twist`` or ``TwistStamped``).
 Markers: :func:`markers_to_msg`.
+Live obstacles (``/formation/obstacles``, :mod:`formation_msgs_py.obstacles`): :func:`obstacles_from_msg`
+(a ``MarkerArray`` to checked :class:`~formation_msgs_py.obstacles.ObstacleUpdate` values and the
+reasons of the markers it skipped), :func:`obstacles_to_msg`.
 Diagnostics: :func:`diagnostics_to_msg` (``diagnostic_msgs/DiagnosticArray`` of
 :class:`~formation_msgs_py.diagnostics.DiagnosticReport`).
 
@@ -31,8 +34,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .diagnostics import DiagnosticReport
-from .markers import MarkerSpec
+from .markers import OBSTACLE_COLOUR, MarkerSpec
 from .names import WORLD_FRAME
+from .obstacles import (
+    MAX_MARKERS,
+    ObstacleAction,
+    ObstacleError,
+    ObstacleUpdate,
+    check_disc,
+    check_lifetime,
+    check_polygon,
+    disc_vertices,
+    obstacle_name,
+    parse_text,
+)
 
 FloatArray = NDArray[np.float64]
 
@@ -307,6 +322,158 @@ def markers_to_msg(specs: Sequence[MarkerSpec], stamp_ns: int, frame: str = WORL
             m.pose.position.x, m.pose.position.y = float(s.position[0]), float(s.position[1])
             m.pose.position.z = s.scale[2] / 2.0 if s.kind == "cylinder" else 0.25
             m.text = s.text
+        out.append(m)
+    arr = MarkerArray()
+    arr.markers = out
+    return arr
+
+
+# --- live obstacles -------------------------------------------------------------------------------------
+
+#: ``visualization_msgs/Marker`` constants (kept here so that the readers need no ROS import).
+_LINE_STRIP, _CYLINDER = 4, 3
+_ADD, _DELETE, _DELETEALL = 0, 2, 3
+#: Line width of an obstacle outline, m; height of a disc drawn as a cylinder, m.
+OBSTACLE_LINE_M = 0.02
+OBSTACLE_HEIGHT_M = 0.3
+
+
+def duration_to_seconds(d: Any) -> float:
+    """``builtin_interfaces/Duration`` to seconds."""
+    return int(d.sec) + int(d.nanosec) * 1e-9
+
+
+def _marker_yaw(m: Any, name: str) -> tuple[float, float, float]:
+    """``(x, y, yaw)`` of a marker's pose (a rotation about z only)."""
+    p, q = m.pose.position, m.pose.orientation
+    vals = [float(v) for v in (p.x, p.y, p.z, q.x, q.y, q.z, q.w)]
+    if not all(math.isfinite(v) for v in vals):
+        raise ObstacleError(f"pose has NaN or infinite values {vals}", name)
+    qx, qy, qz, qw = vals[3:]
+    n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    if n < 1e-9:  # an unset pose: identity (RViz does the same with a warning)
+        return vals[0], vals[1], 0.0
+    if math.hypot(qx, qy) / n > 1e-6:
+        raise ObstacleError("pose is tilted (rotation about x or y): obstacles lie on the floor", name)
+    return vals[0], vals[1], quaternion_to_yaw(qx / n, qy / n, qz / n, qw / n)
+
+
+def obstacle_from_marker(m: Any, frame: str = WORLD_FRAME) -> ObstacleUpdate:
+    """One marker of ``/formation/obstacles`` as a checked update (see :mod:`formation_msgs_py.obstacles`).
+
+    Raises
+    ------
+    ObstacleError
+        Naming the obstacle and the reason.
+    """
+    ns, mid = str(m.ns), int(m.id)
+    name = obstacle_name(ns, mid)
+    action = int(m.action)
+    if action == _DELETEALL:
+        return ObstacleUpdate(ObstacleAction.DELETEALL, ns, mid)
+    if not ns.strip():
+        raise ObstacleError("ns is empty: every obstacle needs a namespace (ns) to be named by", name)
+    if action == _DELETE:
+        return ObstacleUpdate(ObstacleAction.DELETE, ns, mid)
+    if action != _ADD:
+        raise ObstacleError(f"unknown action {action} (0 ADD, 2 DELETE, 3 DELETEALL)", name)
+    fid = str(m.header.frame_id)
+    if fid not in (frame, ""):
+        raise ObstacleError(f"frame {fid!r} is not {frame!r} (the planner does not transform)", name)
+    stamp = stamp_to_ns(m.header.stamp)
+    if stamp < 0:
+        raise ObstacleError(f"stamp {stamp} ns is negative", name)
+    lifetime = check_lifetime(duration_to_seconds(m.lifetime), name)
+    velocity, label = parse_text(str(m.text), name)
+    x, y, yaw = _marker_yaw(m, name)
+    disc = None
+    if int(m.type) == _LINE_STRIP:
+        c, s = math.cos(yaw), math.sin(yaw)
+        pts = []
+        for k, p in enumerate(m.points):
+            px, py = float(p.x), float(p.y)
+            if not (math.isfinite(px) and math.isfinite(py)):
+                raise ObstacleError(f"point {k} has NaN or infinite values ({px}, {py})", name)
+            pts.append((x + c * px - s * py, y + s * px + c * py))
+        verts = check_polygon(pts, name)
+    elif int(m.type) == _CYLINDER:
+        sx, sy = float(m.scale.x), float(m.scale.y)
+        if not (math.isfinite(sx) and math.isfinite(sy)):
+            raise ObstacleError(f"scale has NaN or infinite values ({sx}, {sy})", name)
+        if abs(sx - sy) > 1e-6 * max(abs(sx), 1.0):
+            raise ObstacleError(
+                f"a CYLINDER obstacle is a disc: scale.x {sx:g} must equal scale.y {sy:g}", name
+            )
+        disc = check_disc(x, y, 0.5 * sx, name)
+        verts = disc_vertices(*disc)
+    else:
+        raise ObstacleError(
+            f"marker type {int(m.type)} is not an obstacle shape (4 LINE_STRIP polygon, 3 CYLINDER disc)",
+            name,
+        )
+    return ObstacleUpdate(ObstacleAction.ADD, ns, mid, verts, velocity, stamp, lifetime, label, disc)
+
+
+def obstacles_from_msg(
+    msg: Any, frame: str = WORLD_FRAME
+) -> tuple[list[ObstacleUpdate], list[ObstacleError]]:
+    """The updates of a ``/formation/obstacles`` ``MarkerArray``, in message order, and the reasons of
+    the markers that were skipped (a bad marker does not stop the others)."""
+    markers = list(msg.markers)
+    if len(markers) > MAX_MARKERS:
+        return [], [ObstacleError(f"message has {len(markers)} markers, more than {MAX_MARKERS}: ignored")]
+    out: list[ObstacleUpdate] = []
+    errors: list[ObstacleError] = []
+    for m in markers:
+        try:
+            out.append(obstacle_from_marker(m, frame))
+        except ObstacleError as ex:
+            errors.append(ex)
+        except (AttributeError, TypeError, ValueError, OverflowError) as ex:  # not a Marker at all
+            errors.append(ObstacleError(f"unreadable marker: {type(ex).__name__}: {ex}"))
+    return out, errors
+
+
+def obstacles_to_msg(
+    updates: Sequence[ObstacleUpdate], stamp_ns: int | None = None, frame: str = WORLD_FRAME
+) -> Any:
+    """A ``MarkerArray`` of ``updates`` (each stamped with its own ``stamp_ns``, or ``stamp_ns``): what
+    :func:`obstacles_from_msg` reads back. A disc travels as a ``CYLINDER``, a polygon as a closed
+    ``LINE_STRIP``."""
+    from builtin_interfaces.msg import Duration
+    from geometry_msgs.msg import Point
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    out = []
+    for u in updates:
+        m = Marker()
+        m.header.frame_id = frame
+        ns = u.stamp_ns if u.stamp_ns or stamp_ns is None else stamp_ns
+        m.header.stamp = ns_to_stamp(ns)
+        m.ns = u.ns
+        m.id = int(u.marker_id)
+        m.pose.orientation.w = 1.0
+        m.color.r, m.color.g, m.color.b, m.color.a = (float(v) for v in OBSTACLE_COLOUR)
+        if u.action is ObstacleAction.DELETE:
+            m.action = Marker.DELETE
+        elif u.action is ObstacleAction.DELETEALL:
+            m.action = Marker.DELETEALL
+        else:
+            m.action = Marker.ADD
+            life_ns = round(u.lifetime_s * 1e9)
+            m.lifetime = Duration(sec=life_ns // 1_000_000_000, nanosec=life_ns % 1_000_000_000)
+            m.text = u.text()
+            if u.disc is not None:
+                m.type = Marker.CYLINDER
+                m.pose.position.x, m.pose.position.y = float(u.disc[0]), float(u.disc[1])
+                m.pose.position.z = 0.5 * OBSTACLE_HEIGHT_M
+                m.scale.x = m.scale.y = 2.0 * float(u.disc[2])
+                m.scale.z = OBSTACLE_HEIGHT_M
+            else:
+                m.type = Marker.LINE_STRIP
+                m.scale.x = OBSTACLE_LINE_M
+                pts = [*u.vertices, u.vertices[0]]
+                m.points = [Point(x=float(x), y=float(y), z=0.0) for x, y in pts]
         out.append(m)
     arr = MarkerArray()
     arr.markers = out

@@ -15,6 +15,8 @@ topic                     type                             meaning
 ``/formation/goal``       std_msgs/String (JSON)           goal formation (see formation_msgs_py.goal)
 ``/formation/status``     std_msgs/String (JSON)           planner state, solve times, rejections
 ``/formation/markers``    visualization_msgs/MarkerArray   obstacles, plans, goal slots (RViz)
+``/formation/obstacles``  visualization_msgs/MarkerArray   obstacles that change at run time: one marker
+                                                           per obstacle (formation_msgs_py.obstacles)
 ``/tracker/status``       std_msgs/String (JSON)           tracker frame rate, latency, robots seen
 ``/tracker/image``        sensor_msgs/Image                annotated camera image (optional)
 ``/formation/estop``      std_msgs/Bool                    emergency stop: true stops every robot until
@@ -34,7 +36,8 @@ not match a volatile publisher, so ``ros2 topic pub`` to ``/formation/goal`` or 
 needs ``--qos-durability transient_local --qos-reliability reliable``.
 
 Node names: ``formation_planner``, ``jetbot_driver``, ``jetbot_motors``, ``formation_sim``,
-``formation_record``, ``formation_replay``, ``formation_goal``, ``formation_estop``, ``formation_demo``
+``formation_record``, ``formation_replay``, ``formation_goal``, ``formation_obstacle``, ``formation_estop``,
+``formation_demo``
 (constants ``*_NODE`` below).
 """
 
@@ -48,6 +51,7 @@ WORLD_FRAME = "world"
 GOAL_TOPIC = "/formation/goal"
 STATUS_TOPIC = "/formation/status"
 MARKERS_TOPIC = "/formation/markers"
+OBSTACLES_TOPIC = "/formation/obstacles"
 TRACKER_STATUS_TOPIC = "/tracker/status"
 TRACKER_IMAGE_TOPIC = "/tracker/image"
 ESTOP_TOPIC = "/formation/estop"
@@ -104,6 +108,16 @@ GOAL_QOS = QosSettings(depth=5, reliable=True, transient_local=True, latched_sub
 STATUS_QOS = QosSettings(depth=5, reliable=True, transient_local=True)
 MARKERS_QOS = QosSettings(depth=1, reliable=True, transient_local=True)
 IMAGE_QOS = QosSettings(depth=2, reliable=False, transient_local=False)
+#: Live obstacles: reliable (a DELETE must not be lost), transient local on the publishing side (a
+#: recorder or a viewer that joins late sees the last message of every running publisher). The
+#: planner subscribes VOLATILE, so it matches any publisher (``ros2 topic pub`` included): the tracker
+#: and the simulator re-send their obstacles with every frame, and an obstacle sent once by
+#: ``formation-obstacle`` is known to the planner that confirmed it (a restarted planner needs it sent
+#: again).
+OBSTACLES_QOS = QosSettings(depth=10, reliable=True, transient_local=True)
+#: Queue depth of the planner's obstacle subscription (bursts from several publishers wait here; the
+#: callback only converts and stores).
+OBSTACLES_SUBSCRIPTION_DEPTH = 50
 #: Emergency stop: reliable and transient local on both sides, so a node that starts (or restarts)
 #: while a stop stands (its publisher is still running) sees it at once.
 ESTOP_QOS = QosSettings(depth=1, reliable=True, transient_local=True, latched_subscribers=True)
@@ -136,6 +150,7 @@ SIM_NODE = "formation_sim"
 RECORD_NODE = "formation_record"
 REPLAY_NODE = "formation_replay"
 GOAL_NODE = "formation_goal"
+OBSTACLE_NODE = "formation_obstacle"
 DEMO_NODE = "formation_demo"
 MOTORS_NODE = "jetbot_motors"
 ESTOP_NODE = "formation_estop"
@@ -180,6 +195,7 @@ FORMATION_TOPICS: dict[str, tuple[str, QosSettings]] = {
     GOAL_TOPIC: (STRING_TYPE, GOAL_QOS),
     STATUS_TOPIC: (STRING_TYPE, STATUS_QOS),
     MARKERS_TOPIC: (MARKERS_TYPE, MARKERS_QOS),
+    OBSTACLES_TOPIC: (MARKERS_TYPE, OBSTACLES_QOS),
     TRACKER_STATUS_TOPIC: (STRING_TYPE, STATUS_QOS),
     ESTOP_TOPIC: (BOOL_TYPE, ESTOP_QOS),
     WORLD_TOPIC: (STRING_TYPE, WORLD_QOS),

@@ -27,6 +27,13 @@ key                    meaning
 ``outcomes``           counts over the last replans (the ``solve_ms`` window) of each ``PlanStatus``
                        value, and ``deadline_miss``: replans whose solver answer came too late, so that
                        the reactive mode's plan (``reactive``) went out instead
+``world``              the obstacles the planner plans around: ``{obstacles, static, live, overlapping,
+                       revision, updates, rejected, last_rejection, last_change}``: ``obstacles`` all of
+                       them, ``static`` those of the scenario file, ``live`` those of
+                       ``/formation/obstacles`` as ``{ns/id: {velocity, centre, stamp, label}}``
+                       (m/s, m at the status's stamp, s), ``overlapping`` ``{robot: obstacle}`` for the
+                       robots whose body overlaps one (it backs out or holds), ``revision`` counts the
+                       changes, ``last_rejection`` ``{name, reason, at}`` the last marker refused
 =====================  ==================================================================================
 
 ``goal.source`` says where the goal in force came from: ``topic``, ``scenario file`` or ``state file``
@@ -76,6 +83,7 @@ class PlannerStatus:
     estop: bool = False
     uncontrolled: Mapping[str, Any] = field(default_factory=dict)
     outcomes: Mapping[str, int] = field(default_factory=dict)
+    world: Mapping[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -96,6 +104,7 @@ class PlannerStatus:
             "estop": self.estop,
             "uncontrolled": _plain(self.uncontrolled),
             "outcomes": dict(self.outcomes),
+            "world": _plain(self.world),
         }
 
     def to_json(self) -> str:
@@ -123,6 +132,7 @@ class PlannerStatus:
             estop=bool(d.get("estop", False)),
             uncontrolled=d.get("uncontrolled") or {},
             outcomes={str(k): int(v) for k, v in (d.get("outcomes") or {}).items()},
+            world=d.get("world") or {},
         )
 
     @staticmethod

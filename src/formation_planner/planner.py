@@ -58,6 +58,10 @@ class Planner(Protocol):
         """Forget the previous plan (e.g. after the robots were moved by hand)."""
         ...
 
+    def set_world(self, world: World) -> None:
+        """The obstacles from the next replan on (moved, added, removed, or moving)."""
+        ...
+
     @property
     def dt(self) -> float:
         """Plan step, s."""

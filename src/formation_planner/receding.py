@@ -563,15 +563,18 @@ class RecedingPlanner:
         N = plan.horizon
         cs = clear.clear_slack[:, :1] * np.ones(N) if clear.clear_slack.shape[1] != N else clear.clear_slack
         ss = clear.sep_slack[:, :, :1] * np.ones(N) if clear.sep_slack.shape[2] != N else clear.sep_slack
+        world = self.world_t  # the obstacles of this replan (set_world), moving ones in their frame
         return check_plan(
             plan,
             scen.radii,
-            scen.obstacles,
+            world.polygons,
             scen.arena,
             scen.d_min,
             tol=1e-6,
             clearance_slack=cs,
             separation_slack=ss,
+            obstacle_velocities=world.velocities if world.moving else None,
+            obstacle_time=world.t_ref,
         )
 
     # -- nominals ------------------------------------------------------------------------------

@@ -383,7 +383,7 @@ def _run(
     for rid in ids:
         for kind, (msgtype, _) in names.ROBOT_TOPICS.items():
             topics[names.robot_topic(rid, kind)] = msgtype
-    for t in (names.GOAL_TOPIC, names.STATUS_TOPIC, names.MARKERS_TOPIC):
+    for t in (names.GOAL_TOPIC, names.STATUS_TOPIC, names.MARKERS_TOPIC, names.OBSTACLES_TOPIC):
         topics[t] = names.FORMATION_TOPICS[t][0]
     Recorder(node, writer, topics)
     sender = GoalSender(node)

@@ -17,6 +17,8 @@ topic                      type                             direction
                                                             transient local
 ``/formation/estop``       std_msgs/Bool                    subscribed (absolute: one stop for all),
                                                             transient local
+``formation/obstacles``    visualization_msgs/MarkerArray   subscribed: obstacles added, moved, removed
+                                                            at run time (:mod:`formation_msgs_py.obstacles`)
 ``<id>/plan``              nav_msgs/Path                    published per replan (or hold)
 ``formation/status``       std_msgs/String (JSON)           published every tick
                                                             (:mod:`formation_msgs_py.status`)
@@ -30,6 +32,15 @@ run on a worker thread at ``replan_rate_hz``, so a 20-80 ms solve (or one cut at
 limit) never delays a callback. Decisions (waiting, holding for stale robots, goal reached) are made
 by the pure :class:`formation_planner.ros.supervisor.Supervisor`; its docstring explains how ``t0`` is
 chosen (the newest pose stamp) and how latency is absorbed by the drivers.
+
+Obstacles: the scenario file's static obstacles, plus the live ones of ``formation/obstacles`` (the
+tracker's people, the simulator's moving obstacles, ``formation-obstacle``). The callback converts and
+checks the message (:func:`formation_msgs_py.convert.obstacles_from_msg`, microseconds per marker) and
+stores it under the lock; the replan thread gives the planner the new world (``set_world``) when it
+changed, so it is used from the next replan. A refused marker's reason is in the status
+(``world.last_rejection``); robots that an obstacle arrived on are in ``world.overlapping``. The file's
+moving and appearing obstacles are not used here (their clock is the simulator's: ``formation-sim-node``
+publishes them).
 
 E-stop: ``/formation/estop`` true puts the planner in ``estopped``: it holds every robot where it is and
 replans nothing until a false (the drivers and motors nodes stop on their own, the planner only keeps
@@ -67,6 +78,7 @@ from formation_msgs_py.convert import (
     ConversionError,
     diagnostics_to_msg,
     markers_to_msg,
+    obstacles_from_msg,
     plan_to_paths,
     pose_from_msg,
     stamp_to_ns,
@@ -198,6 +210,12 @@ class PlannerNode(Node):
         self.create_subscription(
             Bool, names.ESTOP_TOPIC, self._on_estop, profile(names.subscription_qos(names.ESTOP_QOS))
         )
+        obstacle_qos = dataclasses.replace(
+            names.subscription_qos(names.OBSTACLES_QOS), depth=names.OBSTACLES_SUBSCRIPTION_DEPTH
+        )
+        self.create_subscription(
+            MarkerArray, names.relative(names.OBSTACLES_TOPIC), self._on_obstacles, profile(obstacle_qos)
+        )
         self._diag_pub = self.create_publisher(
             DiagnosticArray, names.DIAGNOSTICS_TOPIC, profile(names.DIAGNOSTICS_QOS)
         )
@@ -209,6 +227,12 @@ class PlannerNode(Node):
         self._restore()
         self._worker = threading.Thread(target=self._run, name="formation_planner_replan", daemon=True)
         self._worker.start()
+        if self.supervisor.world.skipped_from_file:
+            self.get_logger().info(
+                f"{self.supervisor.world.skipped_from_file} obstacle(s) of {scen.name} move, appear or "
+                f"disappear: they are taken from {names.OBSTACLES_TOPIC} (formation-sim-node publishes "
+                "them), not from the file"
+            )
         goals = (
             "goals from the scenario file"
             if s.use_scenario_goals
@@ -254,6 +278,16 @@ class PlannerNode(Node):
         else:
             self.get_logger().warning(f"goal rejected: {why}")
 
+    def _on_obstacles(self, msg: Any) -> None:
+        updates, errors = obstacles_from_msg(msg)
+        now = self.now_s()
+        with self._lock:
+            lines = self.supervisor.on_obstacles(updates, errors, now)
+        for line in lines:
+            self.get_logger().info(line)
+        for e in errors:
+            self.get_logger().warning(f"obstacle refused: {e}", throttle_duration_sec=2.0)
+
     # -- the replan worker ------------------------------------------------------------------------------
 
     def _run(self) -> None:
@@ -278,6 +312,8 @@ class PlannerNode(Node):
         now = self.now_s()
         with self._lock:
             tick: Tick = self.supervisor.tick(now)
+        if tick.world is not None:
+            self.planner.set_world(tick.world)  # used from this replan on
         if tick.goal_update is not None:
             self.planner.set_goals(dict(tick.goal_update.goals), tick.goal_update.formation)
         if tick.action is Action.PLAN:
@@ -309,7 +345,7 @@ class PlannerNode(Node):
         if now - self._last_markers >= self.settings.markers_period_s:
             self._last_markers = now
             with self._lock:
-                specs = self.supervisor.markers()
+                specs = self.supervisor.markers(now)
             self._markers_pub.publish(markers_to_msg(specs, int(now * 1e9)))
 
     def publish_world(self, world: World) -> None:

@@ -8,12 +8,12 @@ Usage::
     formation-record --out run.mcap --robots jetbot1 jetbot2 --ros-args -r __ns:=/lab
 
 Default topics: for every robot ``pose``, ``plan``, ``cmd_vel``, ``ground_truth``, ``driver_status``;
-and ``/formation/goal``, ``/formation/status``, ``/formation/markers``. A topic is subscribed once a
-publisher offers it (its type and QoS are taken from the publisher, like ``ros2 bag record``:
-reliable only if every publisher is, transient local if every publisher is); messages are written as
-received (raw CDR, no deserialisation), stamped with their arrival time. Stops ``--duration`` seconds
-after the first message, or on SIGINT/SIGTERM, and then writes the bag's metadata (a recorder killed
-with SIGKILL leaves an unreadable bag). The recording is a rosbag2 directory (see
+and ``/formation/goal``, ``/formation/status``, ``/formation/markers``, ``/formation/obstacles``. A
+topic is subscribed once a publisher offers it (its type and QoS are taken from the publisher, like
+``ros2 bag record``: reliable only if every publisher is, transient local if every publisher is);
+messages are written as received (raw CDR, no deserialisation), stamped with their arrival time. Stops
+``--duration`` seconds after the first message, or on SIGINT/SIGTERM, and then writes the bag's metadata
+(a recorder killed with SIGKILL leaves an unreadable bag). The recording is a rosbag2 directory (see
 :mod:`formation_planner.ros.bag`).
 
 Entry points: :class:`Recorder` (used by ``formation-demo`` too), :func:`main`.
@@ -43,7 +43,7 @@ DISCOVERY_PERIOD_S = 0.1
 #: Per-robot topics recorded by default.
 DEFAULT_ROBOT_TOPICS = (names.POSE, names.PLAN, names.CMD_VEL, names.GROUND_TRUTH, names.DRIVER_STATUS)
 #: Stack-wide topics recorded by default.
-DEFAULT_FORMATION_TOPICS = (names.GOAL_TOPIC, names.STATUS_TOPIC, names.MARKERS_TOPIC)
+DEFAULT_FORMATION_TOPICS = (names.GOAL_TOPIC, names.STATUS_TOPIC, names.MARKERS_TOPIC, names.OBSTACLES_TOPIC)
 
 
 def message_class(msgtype: str) -> Any:

@@ -151,6 +151,13 @@ class SimNodeSettings:
         Publish the true pose on ``/<id>/ground_truth``.
     cmd_vel_stamped : bool
         Subscribe to ``TwistStamped`` commands instead of ``Twist``.
+    obstacle_rate_hz : float
+        How often the scenario's moving and appearing obstacles are published on
+        ``/formation/obstacles`` (the node plays the camera for them), Hz; 0: not at all.
+    obstacle_clock : str
+        When the scenario's clock (``velocity``, ``appears``, ``disappears``) starts: ``first_motion``
+        (the first non-zero command, as ``formation-sim``'s t = 0 is the first replan) or ``start``
+        (the node's start). Until then they stand where they are at t = 0.
     """
 
     scenario_file: str = DEFAULT_SCENARIO
@@ -167,3 +174,5 @@ class SimNodeSettings:
     publish_pose: bool = True
     publish_ground_truth: bool = True
     cmd_vel_stamped: bool = False
+    obstacle_rate_hz: float = field(default=10.0, metadata={"ge": 0.0, "le": 100.0})
+    obstacle_clock: str = field(default="first_motion", metadata={"choices": ("first_motion", "start")})

@@ -19,6 +19,15 @@ publishes, per robot:
   it off, so that poses only come from a tracker rendering the ground truth (``overhead-tracker -p
   source:=synthetic``).
 
+It also plays the camera for the scenario's moving and appearing obstacles: every
+``1 / obstacle_rate_hz`` s it publishes each of them that exists then on ``/formation/obstacles``
+(``visualization_msgs/MarkerArray``, ns ``sim``, id = the obstacle's index in the file, stamped now,
+with its velocity and a lifetime of a few periods, so they vanish when the node stops) and deletes
+those that disappeared. The scenario's clock starts at the first non-zero command (``obstacle_clock``
+``first_motion``, as ``formation-sim``'s t = 0 is its first replan) or at the node's start; before,
+they stand where they are at t = 0. The static obstacles are not published: the planner has them from
+the same file.
+
 Entry point: :func:`main`.
 """
 
@@ -33,12 +42,13 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from formation_msgs_py import names
-from formation_msgs_py.convert import ConversionError, pose_to_msg, twist_from_msg
+from formation_msgs_py.convert import ConversionError, obstacles_to_msg, pose_to_msg, twist_from_msg
+from formation_msgs_py.obstacles import ObstacleAction, ObstacleUpdate
 from formation_msgs_py.qos import profile
 from formation_msgs_py.runtime import declare_settings
 
 from ..exceptions import ScenarioError
-from ..scenario import load_scenario
+from ..scenario import Scenario, load_scenario
 from .settings import SimNodeSettings, resolve_config_path
 from .simlab import SimLab
 
@@ -96,6 +106,21 @@ class SimNode(Node):
         self._pending: deque[tuple[float, int, Any]] = deque()  # (publish at, stamp ns, poses)
         self._timeouts_seen = [0] * len(ids)
         self._timer = self.create_timer(1.0 / s.rate_hz, self._on_timer)
+        self.scenario = scen
+        self._dynamic = dynamic_obstacles(scen)
+        self.obstacle_t0: float | None = self.now_s() if s.obstacle_clock == "start" else None
+        if self._dynamic and s.obstacle_rate_hz > 0:
+            from visualization_msgs.msg import MarkerArray
+
+            self._obstacle_pub = self.create_publisher(
+                MarkerArray, names.relative(names.OBSTACLES_TOPIC), profile(names.OBSTACLES_QOS)
+            )
+            self.create_timer(1.0 / s.obstacle_rate_hz, self._publish_obstacles)
+            self.get_logger().info(
+                f"publishing {len(self._dynamic)} moving or appearing obstacle(s) of {scen.name} on "
+                f"{names.OBSTACLES_TOPIC} at {s.obstacle_rate_hz:g} Hz (clock from "
+                f"{'the node start' if s.obstacle_clock == 'start' else 'the first non-zero command'})"
+            )
         self.get_logger().info(
             f"simulating {ids} of {scen.name} at {s.rate_hz:g} Hz (pose noise {s.pose_noise_m:g} m, "
             f"slip {s.slip:g}, cmd latency {s.cmd_latency_s:g} s, cmd timeout {s.cmd_timeout_s:g} s, "
@@ -115,6 +140,17 @@ class SimNode(Node):
         now = self.now_s()
         self.lab.advance(now)
         self.lab.command(robot_id, v, w, now)
+        if self.obstacle_t0 is None and (v != 0.0 or w != 0.0) and not self.lab.estopped:
+            self.obstacle_t0 = now
+            if self._dynamic:
+                self.get_logger().info("first motion: the scenario's obstacles start moving")
+
+    def _publish_obstacles(self) -> None:
+        now_ns = int(self.get_clock().now().nanoseconds)
+        t = 0.0 if self.obstacle_t0 is None else now_ns * 1e-9 - self.obstacle_t0
+        life = 3.0 / self.settings.obstacle_rate_hz + 0.5
+        ups = obstacle_updates(self.scenario, self._dynamic, t, self.obstacle_t0 is not None, now_ns, life)
+        self._obstacle_pub.publish(obstacles_to_msg(ups))
 
     def _on_estop(self, msg: Any) -> None:
         engaged = bool(msg.data)
@@ -152,6 +188,42 @@ class SimNode(Node):
                 for r, rid in enumerate(self.lab.ids):
                     x, y, th = poses[r]
                     self._pose_pubs[rid].publish(pose_to_msg(x, y, th, stamp_ns=stamp_ns))
+
+
+#: Namespace of the simulator's obstacles on ``/formation/obstacles``.
+SIM_OBSTACLE_NS = "sim"
+
+
+def dynamic_obstacles(scen: Scenario) -> tuple[int, ...]:
+    """Indices of the scenario's obstacles that move, appear or disappear."""
+    out = []
+    for k in range(len(scen.obstacles)):
+        m = scen.motion(k)
+        if m.moving or m.appears > 0.0 or m.disappears != float("inf"):
+            out.append(k)
+    return tuple(out)
+
+
+def obstacle_updates(
+    scen: Scenario, which: tuple[int, ...], t: float, running: bool, stamp_ns: int, lifetime_s: float
+) -> list[ObstacleUpdate]:
+    """The ``/formation/obstacles`` markers for obstacles ``which`` at scenario time ``t`` (s): an ADD
+    where each is then (moving at its velocity once the clock is ``running``), a DELETE for those that
+    do not exist then (pure)."""
+    out = []
+    for k in which:
+        m = scen.motion(k)
+        label = scen.obstacle_names[k] if scen.obstacle_names else ""
+        if not m.exists(t):
+            out.append(ObstacleUpdate(ObstacleAction.DELETE, SIM_OBSTACLE_NS, k))
+            continue
+        poly = scen.obstacles[k].translated((t * m.velocity[0], t * m.velocity[1]))
+        vel = m.velocity if running else (0.0, 0.0)
+        verts = tuple((float(x), float(y)) for x, y in poly.vertices)
+        out.append(
+            ObstacleUpdate(ObstacleAction.ADD, SIM_OBSTACLE_NS, k, verts, vel, stamp_ns, lifetime_s, label)
+        )
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -39,6 +39,14 @@ compares the measured poses with the plans published (not while the e-stop stand
 robots); a robot that has left its plan is listed in the status (``uncontrolled``) and in
 :attr:`Tick.uncontrolled` with its estimated velocity, for the planners to keep clear of it.
 
+Obstacles: the scenario file's static obstacles plus the live ones of ``/formation/obstacles``
+(:class:`formation_planner.ros.live_world.LiveWorld`, fed by :meth:`Supervisor.on_obstacles`). A tick
+after a change carries the new :class:`~formation_planner.world.World` (:attr:`Tick.world`) for the
+node to give the planner before it plans; robots whose body overlaps an obstacle (one that arrived on
+top of them) are listed in the status (``world.overlapping``) and in the reason: the planners never
+let a robot go deeper into an obstacle than it is (their hard clearance is never stricter than the
+current one), so it backs out or holds.
+
 Hand-over: :meth:`Supervisor.stop_plan` is the plan a stopping planner sends last (every robot at its
 measured pose, already over, so every driver stops at once); :meth:`Supervisor.saved_goal` and
 :meth:`Supervisor.restore_goal` keep the goal in force across a restart
@@ -64,13 +72,16 @@ from formation_msgs_py import names
 from formation_msgs_py.diagnostics import DiagnosticReport
 from formation_msgs_py.goal import GoalError
 from formation_msgs_py.markers import MarkerSpec, formation_markers
+from formation_msgs_py.obstacles import ObstacleError, ObstacleUpdate
 from formation_msgs_py.status import PlannerState, PlannerStatus, rolling_figures
 
 from ..plan import Plan, PlanResult, PlanStatus
 from ..scenario import Scenario
+from ..world import World
 from .goal_state import SavedGoal
 from .goals import ResolvedGoal, goal_from_text, resolve_goal, scenario_goal
 from .health import planner_report
+from .live_world import LiveWorld
 from .settings import PlannerNodeSettings
 from .tracking import RobotTracking, TrackingMonitor
 
@@ -120,6 +131,8 @@ class Tick:
     #: obstacles for the planners to keep clear of (the planners' safety layer takes them; the node
     #: does not pass them on yet).
     uncontrolled: Mapping[str, tuple[float, float]] = field(default_factory=lambda: MappingProxyType({}))
+    #: The obstacles changed: give the planner this world (``set_world``) before anything else.
+    world: World | None = None
 
 
 def _goal_id_of(text: str) -> str | None:
@@ -183,6 +196,10 @@ class Supervisor:
         self.reason = "starting"
         self.stale: tuple[str, ...] = ()
         self.waiting_for: tuple[str, ...] = self.ids
+        self.world = LiveWorld(scenario)
+        self._world_sent = -1  # revision of the world last handed to the planner
+        self._last_tick = 0.0
+        self.overlapping: dict[str, str] = {}
         if settings.use_scenario_goals:
             resolved = resolve_goal(scenario, scenario_goal(scenario, "scenario"), None, goal_in_force=False)
             self._accept(resolved, "scenario file", 0.0)
@@ -213,6 +230,13 @@ class Supervisor:
         self._hold_points = None
         self.monitor.reset(now)  # nothing is judged against the plans from before the stop
         return True
+
+    def on_obstacles(
+        self, updates: list[ObstacleUpdate], errors: list[ObstacleError], now: float
+    ) -> list[str]:
+        """A ``/formation/obstacles`` message, converted and checked (its refused markers in
+        ``errors``): the obstacles change from the next tick on. Returns one line per change."""
+        return self.world.apply(updates, errors, now)
 
     def positions(self) -> dict[str, tuple[float, float]]:
         return {k: (p.x, p.y) for k, p in self.poses.items()}
@@ -298,12 +322,31 @@ class Supervisor:
     def tick(self, now: float) -> Tick:
         """The decision for the replan tick at ``now`` (ROS time, s), with the robots found not to follow
         their plans (:attr:`Tick.uncontrolled`)."""
+        self._last_tick = now
+        self.world.expire(now)
         t = self._tick(now)
         if t.goal_update is not None or t.reset:  # robots start from rest: judge them after grace_s
             self.monitor.reset(now)
         self.tracking = {} if self.estop else self.monitor.evaluate(now, skip=self.stale)
         unc = {rid: tr.velocity for rid, tr in self.tracking.items() if tr.uncontrolled}
-        return dataclasses.replace(t, uncontrolled=MappingProxyType(unc))
+        world = None
+        if self.world.revision != self._world_sent:
+            world = self.world.world(now)
+            self._world_sent = self.world.revision
+        if len(self.poses) == len(self.ids):
+            self.overlapping = self.world.overlapping(
+                self.ids, self._measured()[:, :2], self.scenario.radii, now
+            )
+        else:
+            self.overlapping = {}
+        if self.overlapping and t.state in (PlannerState.PLANNING, PlannerState.GOAL_REACHED):
+            parts = ", ".join(f"{r} overlaps obstacle {o}" for r, o in sorted(self.overlapping.items()))
+            self.reason = t.reason + (
+                f"; {parts}: each backs out or holds, never deeper (the planners' hard clearance is "
+                "never stricter than the current one)"
+            )
+            t = dataclasses.replace(t, reason=self.reason)
+        return dataclasses.replace(t, uncontrolled=MappingProxyType(unc), world=world)
 
     def _estop_tick(self, now: float, update: ResolvedGoal | None, missing: tuple[str, ...]) -> Tick:
         since = self.estop_since if self.estop_since is not None else now
@@ -460,6 +503,7 @@ class Supervisor:
             estop=self.estop,
             uncontrolled={rid: t.to_dict() for rid, t in self.tracking.items() if t.uncontrolled},
             outcomes=self.outcomes(),
+            world=self.world.status(now, self.overlapping),
         )
 
     def outcomes(self) -> dict[str, int]:
@@ -540,8 +584,11 @@ class Supervisor:
         self.goal_info["restored_age_s"] = round(age, 3)
         return True, f"goal restored from {where} (kept {age:.1f} s ago): {self.goal_info}"
 
-    def markers(self) -> list[MarkerSpec]:
+    def markers(self, now: float | None = None) -> list[MarkerSpec]:
+        """What ``/formation/markers`` shows at ``now`` (s; default: the last tick's time): the arena,
+        every obstacle where it is then (static and live), the plans and the goal slots."""
         scen = self.scenario
+        t = self._last_tick if now is None else now
         a = scen.arena
         goals: Mapping[str, tuple[float, float]] | None = (
             {r.id: (r.goal[0], r.goal[1]) for r in scen.robots} if self.goal is not None else None
@@ -551,7 +598,7 @@ class Supervisor:
             plans = {rid: self.last_plan.states[r].tolist() for r, rid in enumerate(self.last_plan.ids)}
         return formation_markers(
             (a.x_min, a.x_max, a.y_min, a.y_max),
-            [o.vertices.tolist() for o in scen.obstacles],
+            [o.vertices.tolist() for o in self.world.world(t).polygons],
             self.ids,
             scen.radii.tolist(),
             goals,
