@@ -16,12 +16,15 @@ import json
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .plotting import RunView, animate, plot_trajectories
 from .sim import SimResult
 
 
 def run_view(res: SimResult) -> RunView:
     scen = res.scenario
+    motion = [scen.motion(k) for k in range(len(scen.obstacles))]
     return RunView(
         title=f"{scen.name} - {res.planner.value}",
         ids=scen.ids,
@@ -33,6 +36,8 @@ def run_view(res: SimResult) -> RunView:
         states=res.states,
         leader=scen.formation.leader,
         plans=[(r.t, r.plan.states) for r in res.replans],
+        obstacle_velocities=np.array([m.velocity for m in motion]).reshape(-1, 2) if scen.dynamic else None,
+        obstacle_intervals=[(m.appears, m.disappears) for m in motion] if scen.dynamic else None,
     )
 
 

@@ -56,6 +56,38 @@ class RunView:
     states: FloatArray
     leader: str | None = None
     plans: Sequence[tuple[float, FloatArray]] = ()
+    #: Constant velocities of the obstacles (P, 2), m/s; ``obstacles`` are then where they are at
+    #: time 0 of ``times`` (None: all static).
+    obstacle_velocities: FloatArray | None = None
+    #: When each obstacle exists, ``(appears, disappears)`` in s of ``times`` (None: always).
+    obstacle_intervals: Sequence[tuple[float, float]] | None = None
+
+    def dynamic(self, k: int) -> bool:
+        """Whether obstacle ``k`` moves, appears or disappears during the run."""
+        moving = self.obstacle_velocities is not None and bool(np.any(self.obstacle_velocities[k] != 0.0))
+        if self.obstacle_intervals is None:
+            return moving
+        a, b = self.obstacle_intervals[k]
+        return moving or a > float(self.times[0]) or b < float(self.times[-1])
+
+    def obstacle_at(self, k: int, t: float) -> ConvexPolygon | None:
+        """Obstacle ``k`` where it is at ``t`` (s), or None when it does not exist then."""
+        if self.obstacle_intervals is not None:
+            a, b = self.obstacle_intervals[k]
+            if not a <= t < b:
+                return None
+        o = self.obstacles[k]
+        if self.obstacle_velocities is None or not np.any(self.obstacle_velocities[k] != 0.0):
+            return o
+        return o.translated(t * self.obstacle_velocities[k])
+
+    def obstacle_span(self, k: int) -> tuple[float, float]:
+        """First and last time of the run at which obstacle ``k`` exists (s)."""
+        t0, t1 = float(self.times[0]), float(self.times[-1])
+        if self.obstacle_intervals is None:
+            return t0, t1
+        a, b = self.obstacle_intervals[k]
+        return max(t0, a), min(t1, b - 1e-6)
 
 
 def _colors(n: int) -> list[tuple[float, float, float, float]]:
@@ -63,11 +95,65 @@ def _colors(n: int) -> list[tuple[float, float, float, float]]:
     return [cmap(i % 10) for i in range(n)]
 
 
-def _draw_world(ax: plt.Axes, v: RunView) -> None:
+#: Colour of the obstacles that move or appear (their path, start and end positions).
+MOVING_COLOUR = "tab:red"
+
+
+def _draw_dynamic_obstacle(ax: plt.Axes, v: RunView, k: int, animated: bool) -> None:
+    """A moving or appearing obstacle: its path (centroid, with an arrow), and (``animated`` False) its
+    start position (outline) and end position (filled), labelled with the times."""
+    t0, t1 = v.obstacle_span(k)
+    if t1 < t0:
+        return
+    first, last = v.obstacle_at(k, t0), v.obstacle_at(k, t1)
+    assert first is not None and last is not None
+    c0, c1 = first.vertices.mean(axis=0), last.vertices.mean(axis=0)
+    if float(np.hypot(*(c1 - c0))) > 1e-6:
+        ax.plot([c0[0], c1[0]], [c0[1], c1[1]], color=MOVING_COLOUR, lw=1.0, ls=":", alpha=0.8)
+        ax.annotate(
+            "",
+            xy=(float(c1[0]), float(c1[1])),
+            xytext=(float(0.5 * (c0[0] + c1[0])), float(0.5 * (c0[1] + c1[1]))),
+            arrowprops={"arrowstyle": "->", "color": MOVING_COLOUR, "lw": 1.0},
+        )
+    if animated:
+        return
+    ax.add_patch(Polygon(first.vertices, closed=True, fill=False, ec=MOVING_COLOUR, lw=1.0, ls="--"))
+    ax.add_patch(Polygon(last.vertices, closed=True, fc=MOVING_COLOUR, ec="0.2", lw=1.0, alpha=0.35))
+    ax.text(c0[0], c0[1], f"O{k} t={t0:.0f}s", ha="center", va="center", fontsize=7, color=MOVING_COLOUR)
+    if float(np.hypot(*(c1 - c0))) > 1e-6:
+        ax.text(c1[0], c1[1], f"O{k} t={t1:.0f}s", ha="center", va="center", fontsize=7, color="0.1")
+
+
+def _dynamic_patches(ax: plt.Axes, v: RunView) -> dict[int, Polygon]:
+    """One patch per moving or appearing obstacle, for the animation (:func:`_move_dynamic`)."""
+    out = {}
+    for k in range(len(v.obstacles)):
+        if v.dynamic(k):
+            p = Polygon(v.obstacles[k].vertices, closed=True, fc=MOVING_COLOUR, ec="0.2", lw=1.0, alpha=0.6)
+            ax.add_patch(p)
+            out[k] = p
+    return out
+
+
+def _move_dynamic(patches: dict[int, Polygon], v: RunView, t: float) -> list[Artist]:
+    """Put each animated obstacle where it is at ``t`` (hidden when it does not exist then)."""
+    for k, p in patches.items():
+        o = v.obstacle_at(k, t)
+        p.set_visible(o is not None)
+        if o is not None:
+            p.set_xy(o.vertices)
+    return list(patches.values())
+
+
+def _draw_world(ax: plt.Axes, v: RunView, animated: bool = False) -> None:
     a = v.arena
     ax.add_patch(Rectangle((a.x_min, a.y_min), a.width, a.height, fill=False, lw=1.5, ec="black"))
     margin = float(np.max(v.radii)) if len(v.radii) else 0.0
     for k, o in enumerate(v.obstacles):
+        if v.dynamic(k):
+            _draw_dynamic_obstacle(ax, v, k, animated)
+            continue
         if margin > 0:
             infl = o.inflated(margin)
             ax.add_patch(Polygon(infl.vertices, closed=True, fill=False, ls="--", lw=1.0, ec="0.45"))
@@ -131,8 +217,14 @@ def plot_trajectories(v: RunView, path: str | Path) -> Path:
     if lc_last is not None:
         cb = fig.colorbar(lc_last, ax=ax, fraction=0.025, pad=0.01)
         cb.set_label("time [s]")
+    moving = (
+        "; red: a moving or appearing obstacle, dashed at its first time, filled at its last"
+        if any(v.dynamic(k) for k in range(len(v.obstacles)))
+        else ""
+    )
     ax.set_title(
-        v.title + "   (filled: start, dashed: goal, dashed outline: obstacle + robot radius)", fontsize=9
+        v.title + f"   (filled: start, dashed: goal, dashed outline: obstacle + robot radius{moving})",
+        fontsize=9,
     )
     fig.tight_layout()
     p = Path(path)
@@ -165,7 +257,8 @@ def animate(v: RunView, path: str | Path, fps: int = 10, max_frames: int = 150, 
     frame_times = np.linspace(float(t[0]), float(t[-1]), n)
     idx = np.clip(np.searchsorted(t, frame_times), 0, len(t) - 1)
     fig, ax = plt.subplots(figsize=(9, 4.3), dpi=dpi)
-    _draw_world(ax, v)
+    _draw_world(ax, v, animated=True)
+    obstacle_patches = _dynamic_patches(ax, v)
     cols = _colors(len(v.ids))
     bodies = [Circle((0.0, 0.0), float(v.radii[r]), fc=cols[r], ec="black") for r in range(len(v.ids))]
     for b in bodies:
@@ -193,7 +286,8 @@ def animate(v: RunView, path: str | Path, fps: int = 10, max_frames: int = 150, 
                 for r in range(min(len(v.ids), P.shape[0])):
                     plan_lines[r].set_data(P[r, :, 0], P[r, :, 1])
         title.set_text(f"{v.title}   t = {frame_times[f]:5.1f} s")
-        return [*bodies, *heads, *trails, *plan_lines, title]
+        obstacles = _move_dynamic(obstacle_patches, v, float(frame_times[f]))
+        return [*obstacles, *bodies, *heads, *trails, *plan_lines, title]
 
     anim = FuncAnimation(fig, draw, frames=n, interval=1000 / fps, blit=False)
     p = Path(path)

@@ -22,6 +22,13 @@ Files
 
     robots:                              # robot id: its marker; marker x axis = robot heading
       jetbot1: {marker_id: 1, marker_size: 0.08, marker_height: 0.10}   # m, m (above the floor)
+      person1: {kind: obstacle, marker_id: 20, marker_size: 0.15, marker_height: 1.0, radius: 0.3}
+
+A marker of ``kind: obstacle`` (default ``kind: robot``) is carried by something the planner must keep
+clear of but does not control: a person, a robot that is not ours. It needs ``radius`` (m, the disc
+the planner keeps clear of, around the marker's centre); its floor position and its velocity
+(constant-velocity Kalman filter) go to the planner as a moving disc on ``/formation/obstacles``. Its
+name is not a robot id: no ``/<name>/pose`` topic.
 
 Entry points
 ------------
@@ -168,27 +175,45 @@ class RobotMarker:
         Side of the black square, m.
     marker_height_m : float
         Height of the marker's face above the floor, m.
+    kind : str
+        ``robot`` (one of ours: its pose is published) or ``obstacle`` (a person, a foreign robot: a
+        moving disc for the planner).
+    radius_m : float
+        Radius of the disc an ``obstacle`` marker stands for, m (0 for robots).
     """
 
     robot_id: str
     marker_id: int
     marker_size_m: float
     marker_height_m: float
+    kind: str = "robot"
+    radius_m: float = 0.0
+
+    @property
+    def is_obstacle(self) -> bool:
+        return self.kind == "obstacle"
 
 
 @dataclass(frozen=True)
 class RobotsConfig:
-    """All robots, sorted by robot id."""
+    """All robots, sorted by robot id, and the ``obstacle`` markers, sorted by name."""
 
     robots: tuple[RobotMarker, ...]
+    obstacles: tuple[RobotMarker, ...] = ()
 
     @property
     def ids(self) -> tuple[str, ...]:
+        """The robots' ids (not the obstacle markers')."""
         return tuple(r.robot_id for r in self.robots)
 
+    @property
+    def markers(self) -> tuple[RobotMarker, ...]:
+        """Robots and obstacle markers."""
+        return self.robots + self.obstacles
+
     def robot(self, robot_id: str) -> RobotMarker:
-        """The robot with this id (KeyError if unknown)."""
-        for r in self.robots:
+        """The robot (or obstacle marker) with this id (KeyError if unknown)."""
+        for r in self.markers:
             if r.robot_id == robot_id:
                 return r
         raise KeyError(robot_id)
@@ -196,6 +221,10 @@ class RobotsConfig:
     def by_marker(self) -> dict[int, RobotMarker]:
         """Robots keyed by marker id."""
         return {r.marker_id: r for r in self.robots}
+
+    def obstacles_by_marker(self) -> dict[int, RobotMarker]:
+        """Obstacle markers keyed by marker id."""
+        return {r.marker_id: r for r in self.obstacles}
 
     def subset(self, robot_ids: list[str] | tuple[str, ...], where: str = "robots") -> RobotsConfig:
         """The robots named in ``robot_ids`` (in robots.yaml order).
@@ -210,7 +239,7 @@ class RobotsConfig:
             raise ConfigError(
                 f"{where}: robot id(s) {unknown} are not in robots.yaml (known: {list(self.ids)})"
             )
-        return RobotsConfig(tuple(r for r in self.robots if r.robot_id in robot_ids))
+        return RobotsConfig(tuple(r for r in self.robots if r.robot_id in robot_ids), self.obstacles)
 
 
 _ROBOT_ID_RE = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
@@ -265,7 +294,8 @@ def robots_from_mapping(data: Mapping[str, Any], where: str = "robots.yaml") -> 
     Raises
     ------
     ConfigError
-        Bad robot ids, duplicate marker ids, non-positive sizes, negative heights, NaN, unknown keys.
+        Bad robot ids, duplicate marker ids, non-positive sizes, negative heights, NaN, unknown keys,
+        an unknown ``kind``, an obstacle marker without a positive ``radius`` (or a robot with one).
     """
     check_keys(data, {"robots"}, where, required=("robots",))
     robots: list[RobotMarker] = []
@@ -281,7 +311,7 @@ def robots_from_mapping(data: Mapping[str, Any], where: str = "robots.yaml") -> 
         spec = as_mapping(spec, w)
         check_keys(
             spec,
-            {"marker_id", "marker_size", "marker_height"},
+            {"marker_id", "marker_size", "marker_height", "kind", "radius"},
             w,
             required=("marker_id", "marker_size", "marker_height"),
         )
@@ -289,15 +319,33 @@ def robots_from_mapping(data: Mapping[str, Any], where: str = "robots.yaml") -> 
         other = next((r for r in robots if r.marker_id == mid), None)
         if other is not None:
             raise ConfigError(f"{w}.marker_id: marker id {mid} is also the marker of {other.robot_id}")
+        kind = as_str(spec.get("kind", "robot"), f"{w}.kind")
+        if kind not in ("robot", "obstacle"):
+            raise ConfigError(f"{w}.kind must be 'robot' or 'obstacle', got {kind!r}")
+        radius = 0.0
+        if kind == "obstacle":
+            if "radius" not in spec:
+                raise ConfigError(f"{w}: an obstacle marker needs 'radius' (m: the disc to keep clear of)")
+            radius = as_float(spec["radius"], f"{w}.radius", gt=0.0)
+            if radius > 5.0:
+                raise ConfigError(f"{w}.radius must be at most 5 m, got {radius:g}")
+        elif "radius" in spec:
+            raise ConfigError(f"{w}: 'radius' belongs to a marker of kind obstacle (robots are planned)")
         robots.append(
             RobotMarker(
                 rid,
                 mid,
                 as_float(spec["marker_size"], f"{w}.marker_size", gt=0.0),
                 as_float(spec["marker_height"], f"{w}.marker_height", ge=0.0),
+                kind,
+                radius,
             )
         )
-    return RobotsConfig(tuple(sorted(robots, key=lambda r: r.robot_id)))
+    ours = tuple(sorted((r for r in robots if not r.is_obstacle), key=lambda r: r.robot_id))
+    if not ours:
+        raise ConfigError(f"{where}: robots must list at least one robot of kind robot")
+    others = tuple(sorted((r for r in robots if r.is_obstacle), key=lambda r: r.robot_id))
+    return RobotsConfig(ours, others)
 
 
 def check_layout(arena: ArenaConfig, robots: RobotsConfig) -> None:
@@ -310,7 +358,7 @@ def check_layout(arena: ArenaConfig, robots: RobotsConfig) -> None:
     """
     n_ids = dictionary_size(arena.dictionary)
     floor = arena.floor_ids
-    for r in robots.robots:
+    for r in robots.markers:
         if r.marker_id >= n_ids:
             raise ConfigError(
                 f"robots.{r.robot_id}.marker_id: marker id {r.marker_id} is outside {arena.dictionary} "

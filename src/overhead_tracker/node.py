@@ -11,6 +11,9 @@ topic                              type                        direction
 ``/diagnostics``                   diagnostic_msgs/            1 Hz: level, message, frame rate,
                                    DiagnosticArray             latency, robots missing, intrinsics
 ``tracker/image``                  sensor_msgs/Image (bgr8)    published if ``publish_image``
+``formation/obstacles``            visualization_msgs/         per frame, when robots.yaml has markers
+                                   MarkerArray                 of kind ``obstacle``: each one seen, a
+                                                               moving disc (overhead_tracker.obstacles)
 ``<id>/ground_truth``              geometry_msgs/PoseStamped   subscribed (``source=synthetic``)
 ``image_topic`` parameter          sensor_msgs/Image           subscribed (``source=topic``)
 ``camera_info_topic`` parameter    sensor_msgs/CameraInfo      subscribed if set: the intrinsics
@@ -60,7 +63,7 @@ from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import String
 
 from formation_msgs_py import names
-from formation_msgs_py.convert import diagnostics_to_msg
+from formation_msgs_py.convert import diagnostics_to_msg, obstacles_to_msg
 from formation_msgs_py.qos import profile
 
 from .calibration import load_camera_pose
@@ -68,6 +71,7 @@ from .camera import CameraModel, camera_from_camera_info, load_camera
 from .exceptions import ConfigError, ImageError, TrackerError
 from .inputs import Inputs, Layout, load_layout, require_floor_markers, with_camera
 from .live_config import LiveConfig, SourceKind, required_file, resolve_file
+from .obstacles import ObstacleTracker, obstacle_updates
 from .overlay import draw_tracking
 from .render import SceneRenderer
 from .rosimage import image_from_fields, image_to_fields
@@ -169,6 +173,14 @@ class TrackerNode(Node):
         self._diag_pub = self.create_publisher(
             DiagnosticArray, names.DIAGNOSTICS_TOPIC, profile(names.DIAGNOSTICS_QOS)
         )
+        self._obstacles = ObstacleTracker(self.layout.robots, self.layout.settings.obstacles)
+        self._obstacle_pub = None
+        if self.layout.robots.obstacles:
+            from visualization_msgs.msg import MarkerArray
+
+            self._obstacle_pub = self.create_publisher(
+                MarkerArray, names.relative(names.OBSTACLES_TOPIC), profile(names.OBSTACLES_QOS)
+            )
         self._image_pub = (
             self.create_publisher(Image, names.relative(names.TRACKER_IMAGE_TOPIC), profile(names.IMAGE_QOS))
             if cfg.publish_image
@@ -537,6 +549,11 @@ class TrackerNode(Node):
                 msg.pose.orientation.z = math.sin(0.5 * p.theta_rad)
                 msg.pose.orientation.w = math.cos(0.5 * p.theta_rad)
                 self._pose_pubs[rid].publish(msg)
+            if self._obstacle_pub is not None and result.obstacles:
+                seen = {k: (p.x_m, p.y_m) for k, p in result.obstacles.items()}
+                tracked = self._obstacles.update(frame.stamp_ns, seen)
+                ups = obstacle_updates(tracked, self.layout.settings.obstacles.lifetime_s)
+                self._obstacle_pub.publish(obstacles_to_msg(ups))
             self._processing.add(1000.0 * result.processing_s)
         now = time.monotonic()
         self._rate.tick(now)

@@ -16,9 +16,12 @@ Entry points
     The synthetic renderer's supersampling and floor, and the per-frame image degradations.
 :class:`IntrinsicsSettings`
     What ``overhead-calibrate-intrinsics`` accepts: views, corners, image coverage, RMS.
+:class:`ObstacleFilterSettings`
+    The constant-velocity Kalman filter of the ``obstacle`` markers (people, foreign robots) and how
+    long they are kept.
 :class:`Settings`, :func:`load_settings`
     All of the above, loaded from one optional YAML file with sections ``detector``, ``calibration``,
-    ``tracker``, ``render`` and ``intrinsics``.
+    ``tracker``, ``render``, ``intrinsics`` and ``obstacles``.
 """
 
 from __future__ import annotations
@@ -321,6 +324,37 @@ class IntrinsicsSettings:
 
 
 @dataclass(frozen=True)
+class ObstacleFilterSettings:
+    """How the tracker follows its ``obstacle`` markers (:class:`overhead_tracker.obstacles.ObstacleTracker`).
+
+    Each marker's floor position goes through a constant-velocity Kalman filter
+    (:class:`overhead_tracker.kalman.ConstantVelocityFilter`); its position and velocity go to the
+    planner on ``/formation/obstacles`` as a moving disc.
+
+    Attributes
+    ----------
+    acceleration_noise_mps2 : float
+        Standard deviation of the unmodelled acceleration (white noise), m/s^2: how quickly a person
+        changes pace (1: a walk that starts and stops within a second or so).
+    position_noise_m : float
+        Standard deviation of a measured marker position, m (a marker carried by a person sways).
+    initial_speed_m_s : float
+        Standard deviation of the velocity before the second sighting, m/s.
+    lifetime_s : float
+        An obstacle not seen for this long is forgotten (by the planner too: it is the markers'
+        ``lifetime``), s.
+    """
+
+    acceleration_noise_mps2: float = field(default=1.0, metadata=_m(gt=0.0, le=100.0))
+    position_noise_m: float = field(default=0.01, metadata=_m(gt=0.0, le=1.0))
+    initial_speed_m_s: float = field(default=1.0, metadata=_m(gt=0.0, le=10.0))
+    lifetime_s: float = field(default=1.0, metadata=_m(gt=0.0, le=60.0))
+
+    def __post_init__(self) -> None:
+        check_ranges(self, "obstacles")
+
+
+@dataclass(frozen=True)
 class Settings:
     """All tunables of one tracker run."""
 
@@ -329,11 +363,12 @@ class Settings:
     tracker: TrackerSettings = TrackerSettings()
     render: RenderSettings = RenderSettings()
     intrinsics: IntrinsicsSettings = IntrinsicsSettings()
+    obstacles: ObstacleFilterSettings = ObstacleFilterSettings()
 
 
 def load_settings(path: str | Path | None) -> Settings:
     """Settings from an optional YAML file (sections ``detector``, ``calibration``, ``tracker``, ``render``,
-    ``intrinsics``).
+    ``intrinsics``, ``obstacles``).
 
     Parameters
     ----------

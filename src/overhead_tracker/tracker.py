@@ -43,7 +43,7 @@ from numpy.typing import NDArray
 
 from .calibration import PoseErrors, evaluate_pose, floor_observations, solve_camera_pose
 from .camera import CameraModel, CameraPose, intersect_rays_with_plane
-from .config import ArenaConfig, RobotsConfig, check_layout
+from .config import ArenaConfig, RobotMarker, RobotsConfig, check_layout
 from .detection import MarkerDetection, MarkerDetector, Window, to_gray
 from .exceptions import CalibrationError, GeometryError
 from .geometry import SquareFit, fit_square
@@ -145,6 +145,9 @@ class FrameResult:
     detections : list of MarkerDetection
     processing_s : float
         Wall time spent in :meth:`Tracker.process`, s.
+    obstacles : dict marker name -> RobotPose
+        The ``obstacle`` markers (people, foreign robots) found in this frame; one that is not seen is
+        simply absent (it is not a robot of ours: nothing is missing).
     """
 
     poses: dict[str, RobotPose]
@@ -158,6 +161,7 @@ class FrameResult:
     unknown_ids: tuple[int, ...] = ()
     detections: list[MarkerDetection] = field(default_factory=list)
     processing_s: float = 0.0
+    obstacles: dict[str, RobotPose] = field(default_factory=dict)
 
 
 def locate_marker(
@@ -253,6 +257,7 @@ class Tracker:
         self.detector = MarkerDetector(arena.dictionary, detector)
         self.camera_pose = camera_pose
         self._by_marker = robots.by_marker()
+        self._obstacle_markers = robots.obstacles_by_marker()
         self._tracks: dict[str, _Track] = {}
         self._frame = -1
         self._last_full = -(10**9)
@@ -292,7 +297,8 @@ class Tracker:
             return True
         if since >= s.full_search_period_frames:
             return True
-        return len(self._tracks) < len(self.robots.robots) and since >= s.lost_search_period_frames
+        tracked = sum(1 for r in self.robots.robots if r.robot_id in self._tracks)
+        return tracked < len(self.robots.robots) and since >= s.lost_search_period_frames
 
     # -- frames ---------------------------------------------------------------------------------------
 
@@ -324,7 +330,9 @@ class Tracker:
             self.detector.detect(gray) if full else self.detector.detect_windows(gray, self._windows())
         )
         result = self._evaluate(detections, full)
-        lost_tracked = any(r in self._tracks for r in result.missing)
+        lost_tracked = any(r in self._tracks for r in result.missing) or any(
+            o.robot_id in self._tracks and o.robot_id not in result.obstacles for o in self.robots.obstacles
+        )
         if not full and lost_tracked:  # a tracked robot left its window: search the whole frame now
             detections = self.detector.detect(gray)
             full = True
@@ -371,14 +379,21 @@ class Tracker:
         groups: dict[int, list[MarkerDetection]] = defaultdict(list)
         unknown = set()
         for d in detections:
-            if d.marker_id in self._by_marker:
+            if d.marker_id in self._by_marker or d.marker_id in self._obstacle_markers:
                 groups[d.marker_id].append(d)
             elif d.marker_id not in self.arena.floor_ids:
                 unknown.add(d.marker_id)
         poses: dict[str, RobotPose] = {}
         missing: dict[str, MissingReason] = {}
-        for r in self.robots.robots:
+        obstacles: dict[str, RobotPose] = {}
+        for r in self.robots.markers:
             found = groups.get(r.marker_id, [])
+            if r.is_obstacle:  # found, or nothing: an obstacle marker out of view is not missing
+                if len(found) == 1 and pose is not None:
+                    p = self._locate(pose, r, found[0].corners_px)
+                    if isinstance(p, RobotPose):
+                        obstacles[r.robot_id] = p
+                continue
             if not found:
                 missing[r.robot_id] = MissingReason.NOT_SEEN
                 continue
@@ -388,27 +403,11 @@ class Tracker:
             if pose is None:
                 missing[r.robot_id] = MissingReason.NO_CAMERA_POSE
                 continue
-            corners = found[0].corners_px
-            try:
-                fit = locate_marker(
-                    self.camera, pose, corners, r.marker_size_m, r.marker_height_m, self.detector_settings
-                )
-            except GeometryError:
-                missing[r.robot_id] = MissingReason.BAD_GEOMETRY
+            located = self._locate(pose, r, found[0].corners_px)
+            if isinstance(located, MissingReason):
+                missing[r.robot_id] = located
                 continue
-            if abs(fit.scale - 1.0) > self.settings.max_marker_size_error:
-                missing[r.robot_id] = MissingReason.SIZE_MISMATCH
-                continue
-            poses[r.robot_id] = RobotPose(
-                r.robot_id,
-                float(fit.center[0]),
-                float(fit.center[1]),
-                fit.theta_rad,
-                r.marker_id,
-                corners,
-                fit.scale,
-                fit.residual_m,
-            )
+            poses[r.robot_id] = located
         return FrameResult(
             poses=poses,
             missing=missing,
@@ -420,13 +419,38 @@ class Tracker:
             calibration_message=message,
             unknown_ids=tuple(sorted(unknown)),
             detections=detections,
+            obstacles=obstacles,
+        )
+
+    def _locate(
+        self, pose: CameraPose, r: RobotMarker, corners: NDArray[np.float64]
+    ) -> RobotPose | MissingReason:
+        """The floor pose of marker ``r`` from its corners, or why it is not usable."""
+        try:
+            fit = locate_marker(
+                self.camera, pose, corners, r.marker_size_m, r.marker_height_m, self.detector_settings
+            )
+        except GeometryError:
+            return MissingReason.BAD_GEOMETRY
+        if abs(fit.scale - 1.0) > self.settings.max_marker_size_error:
+            return MissingReason.SIZE_MISMATCH
+        return RobotPose(
+            r.robot_id,
+            float(fit.center[0]),
+            float(fit.center[1]),
+            fit.theta_rad,
+            r.marker_id,
+            corners,
+            fit.scale,
+            fit.residual_m,
         )
 
     def _update_tracks(self, result: FrameResult) -> None:
+        seen = {**result.poses, **result.obstacles}
         for rid in list(self._tracks):
-            if rid not in result.poses:
+            if rid not in seen:
                 del self._tracks[rid]
-        for rid, p in result.poses.items():
+        for rid, p in seen.items():
             old = self._tracks.get(rid)
             if old is not None and old.frame == self._frame - 1:
                 vel = (p.corners_px - old.corners_px).mean(axis=0)

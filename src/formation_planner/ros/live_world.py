@@ -75,16 +75,10 @@ def _same_motion(old: LiveObstacle, poly: ConvexPolygon, velocity: tuple[float, 
 
 
 def static_part(scenario: Scenario) -> tuple[tuple[ConvexPolygon, ...], tuple[str, ...]]:
-    """The scenario file's obstacles that never move, appear or disappear, with their names."""
-    polys: list[ConvexPolygon] = []
-    names: list[str] = []
-    for k, o in enumerate(scenario.obstacles):
-        m = scenario.motion(k)
-        if m.moving or m.appears > 0.0 or math.isfinite(m.disappears):
-            continue
-        polys.append(o)
-        names.append(scenario.obstacle_names[k] if scenario.obstacle_names else f"scenario/{k}")
-    return tuple(polys), tuple(names)
+    """The scenario file's obstacles that never move, appear or disappear, with their names
+    (:meth:`~formation_planner.scenario.Scenario.static_world`)."""
+    w = scenario.static_world()
+    return w.polygons, w.names
 
 
 class LiveWorld:

@@ -312,8 +312,9 @@ class PlannerNode(Node):
         now = self.now_s()
         with self._lock:
             tick: Tick = self.supervisor.tick(now)
-        if tick.world is not None:
-            self.planner.set_world(tick.world)  # used from this replan on
+        if tick.world is not None:  # the obstacles changed: used from this replan on
+            self.planner.set_world(tick.world)
+            self.publish_world(tick.world)  # and by every driver's safety filter
         if tick.goal_update is not None:
             self.planner.set_goals(dict(tick.goal_update.goals), tick.goal_update.formation)
         if tick.action is Action.PLAN:
