@@ -134,26 +134,65 @@ def _segments(P: FloatArray) -> tuple[FloatArray, FloatArray]:
     return P[:, :-1], P[:, 1:]
 
 
+@dataclass(frozen=True)
+class ObstacleTrack:
+    """How an obstacle of a report moves: constant ``velocity`` (m/s; its vertices are where it is at
+    time 0) while ``appears <= t < disappears`` (s); the report's ``obstacle_motion`` entry."""
+
+    velocity: tuple[float, float] = (0.0, 0.0)
+    appears: float = 0.0
+    disappears: float = math.inf
+
+
 def obstacle_clearances(
-    positions: ArrayLike, radii: Sequence[float] | FloatArray, obstacles: Sequence[ArrayLike]
+    positions: ArrayLike,
+    radii: Sequence[float] | FloatArray,
+    obstacles: Sequence[ArrayLike],
+    times: ArrayLike | None = None,
+    motion: Sequence[ObstacleTrack] | None = None,
 ) -> FloatArray:
     """Body-to-obstacle clearance per robot and segment (smallest over obstacles), shape (R, S), m.
 
-    ``inf`` where there are no obstacles.
+    ``inf`` where there are no obstacles. With ``motion`` (one per obstacle) and the sample ``times``
+    (T,), each obstacle is where it truly is at every instant: a segment is measured in the obstacle's
+    own frame (where both ends move linearly, so the distance is exact), and only while the obstacle
+    exists during it.
     """
     P = _positions(positions)
     A, B = _segments(P)
     R, S, _ = A.shape
     rad = np.asarray(radii, dtype=float).reshape(R)
     out = np.full((R, S), np.inf)
-    for poly in obstacles:
-        d = segment_obstacle_clearance(A.reshape(-1, 2), B.reshape(-1, 2), poly).reshape(R, S)
-        out = np.minimum(out, d - rad[:, None])
+    if motion is not None and times is None:
+        raise ProblemDefinitionError("obstacle motion needs the sample times")
+    t = None if times is None else np.asarray(times, dtype=float).reshape(-1)
+    for k, poly in enumerate(obstacles):
+        Ak, Bk = A, B
+        live = np.ones(S, dtype=bool)
+        if motion is not None and t is not None:
+            m = motion[k]
+            v = np.asarray(m.velocity, dtype=float)
+            ta, tb = (t[:-1], t[1:]) if len(t) > 1 else (t, t)
+            live = (tb >= m.appears) & (ta < m.disappears)
+            # the part of each segment during which the obstacle exists (exact at its appearance)
+            span = np.maximum(tb - ta, 1e-12)
+            s0 = np.clip((m.appears - ta) / span, 0.0, 1.0)
+            s1 = np.clip((min(m.disappears, 1e300) - ta) / span, 0.0, 1.0)
+            A0 = A + s0[None, :, None] * (B - A)
+            B0 = A + s1[None, :, None] * (B - A)
+            Ak = A0 - (ta + s0 * (tb - ta))[None, :, None] * v[None, None, :]
+            Bk = B0 - (ta + s1 * (tb - ta))[None, :, None] * v[None, None, :]
+        d = segment_obstacle_clearance(Ak.reshape(-1, 2), Bk.reshape(-1, 2), poly).reshape(R, S)
+        out = np.minimum(out, np.where(live[None, :], d - rad[:, None], np.inf))
     return out
 
 
 def min_obstacle_clearance(
-    positions: ArrayLike, radii: Sequence[float] | FloatArray, obstacles: Sequence[ArrayLike]
+    positions: ArrayLike,
+    radii: Sequence[float] | FloatArray,
+    obstacles: Sequence[ArrayLike],
+    times: ArrayLike | None = None,
+    motion: Sequence[ObstacleTrack] | None = None,
 ) -> float:
     """Smallest distance between a robot body and an obstacle over the run, m (negative: inside;
     ``inf`` without obstacles).
@@ -166,8 +205,10 @@ def min_obstacle_clearance(
         Body radii, m.
     obstacles : sequence of array_like (K, 2)
         Obstacle vertices, m.
+    times, motion : optional
+        Sample times (T,) and each obstacle's :class:`ObstacleTrack` (see :func:`obstacle_clearances`).
     """
-    c = obstacle_clearances(positions, radii, obstacles)
+    c = obstacle_clearances(positions, radii, obstacles, times, motion)
     return float(c.min()) if c.size else math.inf
 
 
@@ -293,14 +334,17 @@ def judge_collisions(
     d_min: float,
     body_tolerance: float = BODY_TOLERANCE_M,
     pair_tolerance: float = PAIR_TOLERANCE_M,
+    times: ArrayLike | None = None,
+    motion: Sequence[ObstacleTrack] | None = None,
 ) -> CollisionJudgement:
     """Judge a run's collisions from its raw trajectories.
 
     A collision is a body inside an obstacle by more than ``body_tolerance`` (5 mm), or two robot
     centres closer than ``d_min - pair_tolerance`` (10 mm), anywhere along the piecewise-linear
-    motion between samples (the rule of the acceptance checks' ``check_report``).
+    motion between samples (the rule of the acceptance checks' ``check_report``); moving and
+    appearing obstacles where they truly are (``times``, ``motion``: :func:`obstacle_clearances`).
     """
-    c = obstacle_clearances(positions, radii, obstacles)
+    c = obstacle_clearances(positions, radii, obstacles, times, motion)
     obs = int(np.sum(c < -body_tolerance))
     depth = max(0.0, -float(c.min())) if c.size and np.isfinite(c).any() else 0.0
     pair = 0
@@ -373,6 +417,32 @@ def _rounded(v: Any) -> Any:
     return v
 
 
+def report_motion(report: Mapping[str, Any], n_obstacles: int) -> list[ObstacleTrack] | None:
+    """The obstacles' motion of a report (its ``obstacle_motion``: ``velocity``, ``appears``,
+    ``disappears`` (null: never)), or None when every obstacle is static and always there."""
+    raw = report.get("obstacle_motion")
+    if not raw:
+        return None
+    if len(raw) != n_obstacles:
+        raise ProblemDefinitionError(
+            f"report has {n_obstacles} obstacles but {len(raw)} obstacle_motion entries"
+        )
+    out = []
+    for m in raw:
+        v = m.get("velocity") or [0.0, 0.0]
+        gone = m.get("disappears")
+        out.append(
+            ObstacleTrack(
+                (float(v[0]), float(v[1])),
+                float(m.get("appears") or 0.0),
+                math.inf if gone is None else float(gone),
+            )
+        )
+    if all(o == ObstacleTrack() for o in out):
+        return None
+    return out
+
+
 def report_figures(report: Mapping[str, Any], goal_tolerance: float) -> RunFigures:
     """All figures of a run from its ``report.json`` mapping (trajectories, radii, goals, obstacles,
     ``d_min``, formation and replans), ignoring its ``summary``.
@@ -414,7 +484,8 @@ def report_figures(report: Mapping[str, Any], goal_tolerance: float) -> RunFigur
     counts: dict[str, int] = {}
     for s in statuses:
         counts[s] = counts.get(s, 0) + 1
-    clear = min_obstacle_clearance(P, radii, obstacles)
+    motion = report_motion(report, len(obstacles))
+    clear = min_obstacle_clearance(P, radii, obstacles, times, motion)
     pair = min_pair_distance(P)
     arr = arrival_time(times, P, goals, goal_tolerance)
     return RunFigures(
@@ -428,6 +499,6 @@ def report_figures(report: Mapping[str, Any], goal_tolerance: float) -> RunFigur
         replans=len(replans),
         status_counts=dict(sorted(counts.items())),
         status_fractions=status_fractions(statuses),
-        collision=judge_collisions(P, radii, obstacles, d_min),
+        collision=judge_collisions(P, radii, obstacles, d_min, times=times, motion=motion),
         final_goal_error_m=float(np.linalg.norm(P[:, -1] - goals, axis=1).max()),
     )

@@ -170,3 +170,36 @@ def test_report_figures_ignore_the_summary() -> None:
     g = report_figures(_report(tc, tb, ["optimal"], {"collisions": 0}), 0.02)
     assert g.collided and g.collision.worst_obstacle_depth_m > 0.05
     assert g.to_dict()["collided"] is True
+
+
+def test_moving_and_appearing_obstacles_are_judged_where_they_truly_are() -> None:
+    """A robot stands at (0.5, 0.5); a unit box starts at x in [-2, -1] and moves at +1 m/s: it runs
+    over the robot between t = 1.5 and 2.5 s (the robot's centre 0.5 m deep at t = 2). The same box
+    static, or appearing after it has passed, is clear."""
+    t = np.linspace(0.0, 4.0, 9)
+    still = np.repeat(np.array([[[0.5, 0.5]]]), 9, axis=1)
+    box = [np.array([[-2.0, 0.0], [-1.0, 0.0], [-1.0, 1.0], [-2.0, 1.0]])]
+    from formation_planner.metrics import ObstacleTrack
+
+    moving = [ObstacleTrack((1.0, 0.0))]
+    assert min_obstacle_clearance(still, [0.1], box) == pytest.approx(1.5 - 0.1)  # static: 1.5 m away
+    assert min_obstacle_clearance(still, [0.1], box, t, moving) == pytest.approx(-0.5 - 0.1)
+    assert judge_collisions(still, [0.1], box, 0.2, times=t, motion=moving).collided
+    late = [ObstacleTrack((1.0, 0.0), appears=3.5)]  # at x in [1.5, 2.5] by then: 1 m clear
+    assert min_obstacle_clearance(still, [0.1], box, t, late) == pytest.approx(1.0 - 0.1)
+    gone = [ObstacleTrack((1.0, 0.0), disappears=1.0)]  # gone with its front at x = 0, 0.5 m short
+    assert min_obstacle_clearance(still, [0.1], box, t, gone) == pytest.approx(0.5 - 0.1)
+    # from a report: obstacle_motion is read
+    traj = [[float(tk), 0.5, 0.5, 0.0] for tk in t]
+    rep = {
+        "robots": [{"id": "a", "radius": 0.1, "goal": [0.5, 0.5], "trajectory": traj}],
+        "obstacles": [box[0].tolist()],
+        "obstacle_motion": [{"velocity": [1.0, 0.0], "appears": 0.0, "disappears": None}],
+        "d_min": 0.2,
+        "formation": {"leader": "a"},
+        "replans": [],
+    }
+    f = report_figures(rep, 0.02)
+    assert f.collided and f.min_obstacle_clearance_m == pytest.approx(-0.6)
+    rep["obstacle_motion"] = [{"velocity": [0.0, 0.0], "appears": 0.0, "disappears": None}]
+    assert not report_figures(rep, 0.02).collided
