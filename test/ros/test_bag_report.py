@@ -116,3 +116,70 @@ def test_a_topic_filter_that_matches_nothing_reads_nothing(tmp_path):
     bag = tmp_path / "run.mcap"
     write_run(bag)
     assert list(read_messages(bag, ["/nobody/here"])) == []
+
+
+def _write_obstacles(path, vx: float) -> None:
+    """A 0.2 m box published at 10 Hz (as formation-sim-node does) moving at (vx, 0) m/s along
+    jetbot1's lane: at vx = 0.25 it starts 2 m ahead of jetbot1's start (T0 + 1 s) and drives into
+    it head-on around T0 + 3.4 s."""
+    from formation_msgs_py.convert import obstacles_to_msg
+    from formation_msgs_py.obstacles import add_update
+
+    x0, y0 = SCEN.goals[0][0] + 1.0 - 2.0 + 0.1, SCEN.goals[0][1]  # its centre, 2 m along -x
+    with BagWriter(path) as w:
+        write_run_into(w)
+        for k in range(0, 60):
+            t = T0 + 0.1 * k
+            x = x0 + 2 * 0.1 + vx * (t - T0)  # its centre moves at vx from x0 + 0.2 at T0
+            box = [(x - 0.1, y0 - 0.1), (x + 0.1, y0 - 0.1), (x + 0.1, y0 + 0.1), (x - 0.1, y0 + 0.1)]
+            msg = obstacles_to_msg(
+                [add_update("sim/0", vertices=box, velocity=(vx, 0.0), stamp_ns=int(t * NS), lifetime_s=0.8)]
+            )
+            w.write(names.OBSTACLES_TOPIC, names.MARKERS_TYPE, int(t * NS) + 5, serialize_message(msg))
+
+
+def write_run_into(w) -> None:  # write_run's messages into an open writer
+    import tempfile
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "r.mcap"
+        write_run(p)
+        for topic, msgtype, log_ns, raw in _raw_messages(p):
+            w.write(topic, msgtype, log_ns, raw)
+
+
+def _raw_messages(path):
+    with AnyReader([path]) as r:
+        for c, ts, raw in r.messages():
+            yield c.topic, c.msgtype, ts, raw
+
+
+def test_a_report_judges_against_the_recorded_moving_obstacles(tmp_path):
+    import dataclasses
+
+    from formation_planner.ros.report import obstacle_tracks
+
+    free = dataclasses.replace(SCEN, obstacles=(), obstacle_names=())  # only the recorded box counts
+
+    hit = tmp_path / "hit.mcap"
+    _write_obstacles(hit, 0.25)
+    run = load_run(hit, SCEN.ids)
+    assert len(run.obstacle_msgs) == 60
+    spans = obstacle_tracks(run.obstacle_msgs, T0 + 7.0)
+    assert len(spans) == 1 and spans[0].velocity == (0.25, 0.0)  # consistent messages: one straight span
+    res = run_result(free, run, "milp", 0.2, goal_tolerance=0.03)
+    report = report_dict(res)
+    assert report["obstacle_motion"] == [
+        {"velocity": [0.25, 0.0], "appears": 0.0, "disappears": pytest.approx(5.7, abs=0.05)}
+    ]
+    assert report["summary"]["collisions"] > 0 and report["summary"]["min_obstacle_clearance_m"] < -0.05
+    from formation_planner.metrics import report_figures
+
+    assert report_figures(report, 0.03).collided  # the sweep's judge agrees, from the raw report
+    # the same box standing still where it starts: never reached by the robot (it drives away)
+    miss = tmp_path / "miss.mcap"
+    _write_obstacles(miss, 0.0)
+    res = run_result(free, load_run(miss, SCEN.ids), "milp", 0.2, goal_tolerance=0.03)
+    rep = report_dict(res)
+    assert rep["summary"]["collisions"] == 0 and rep["summary"]["min_obstacle_clearance_m"] > 0.1
