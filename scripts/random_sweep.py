@@ -2,7 +2,7 @@
 """Closed-loop runs of both planners on random scenarios that no test or benchmark has seen.
 
     python scripts/random_sweep.py [--seed 1] [--scenarios 12] [--planners milp,ccilq]
-                                   [--layout columns|scattered|crossing] [--json FILE]
+                                   [--layout columns|scattered|crossing|moving] [--json FILE]
 
 With ``--layout columns`` (the default) each scenario draws: an arena of 5-7 m x 2.4-3.6 m; 2-5
 robots starting in a column at the right edge, facing -x; 0-4 obstacles (random convex polygons of
@@ -17,6 +17,10 @@ radii are 0.06-0.10 m and ``d_min`` is 1.1-1.6 times two of the largest.
 With ``--layout crossing`` the draws are those of :mod:`formation_planner.crossing` (the reliability
 sweep's): one or two walls across the arena, each with 1-3 passages 0.35-0.6 m wide, 3-6 robots
 with random headings and goals anywhere, at least two of them crossing a wall.
+With ``--layout moving`` the draws are :func:`formation_planner.crossing.moving_scenario` (the
+reliability sweep's ``moving`` group): 2-5 robots crossing the arena left to right and 1-3 boxes or
+discs moving at 0.1-0.4 m/s, each timed to cross a robot's straight way when the robot would be there;
+runs are judged against where each obstacle is at every instant.
 Every scenario runs with each planner through :func:`formation_planner.bench.run_case`; one line per
 run (reached, collisions, replan times, clearances, statuses) and, with ``--json``, the cases and the
 scenario data. Exit status 1 when any run did not reach its goals or collided.
@@ -34,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from formation_planner.bench import run_case
-from formation_planner.crossing import crossing_scenario
+from formation_planner.crossing import crossing_scenario, moving_scenario
 from formation_planner.exceptions import ScenarioError
 from formation_planner.geometry import ConvexPolygon, signed_distance
 from formation_planner.scenario import scenario_from_dict
@@ -153,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--scenarios", type=int, default=12)
     p.add_argument("--planners", default="milp,ccilq", help="comma-separated planner kinds")
-    p.add_argument("--layout", choices=("columns", "scattered", "crossing"), default="columns")
+    p.add_argument("--layout", choices=("columns", "scattered", "crossing", "moving"), default="columns")
     p.add_argument("--json", default=None, help="write the cases and scenario data here")
     args = p.parse_args(argv)
     rng = np.random.default_rng(args.seed)
@@ -161,12 +165,14 @@ def main(argv: list[str] | None = None) -> int:
     out: list[dict[str, Any]] = []
     failures = made = draws = 0
     while made < args.scenarios and draws < 50 * args.scenarios:
-        prefix = {"columns": "rand", "scattered": "scat", "crossing": "cross"}[args.layout]
+        prefix = {"columns": "rand", "scattered": "scat", "crossing": "cross", "moving": "mov"}[args.layout]
         name = f"{prefix}_{args.seed}_{draws}"
         if args.layout == "columns":
             drawn = random_scenario(rng, name)
         elif args.layout == "scattered":
             drawn = scattered_scenario(rng, name)
+        elif args.layout == "moving":
+            drawn = moving_scenario(rng, name)
         else:
             drawn = crossing_scenario(rng, name)
         draws += 1

@@ -14,6 +14,15 @@ What a lab could set up in an afternoon, and what our planners are judged agains
 * each robot tracks its ORCA velocity as a turn-rate-limited unicycle
   (:func:`track_velocity`: ``v_min <= v <= v_max``, ``|omega| <= omega_max``).
 
+Moving and appearing obstacles (a dynamic scenario): RVO2's obstacles are static and cannot be
+removed, so the ORCA simulator is built afresh every control step with the obstacles that exist then,
+each moving one as the convex hull of where it is now and where it will be ``time_horizon_obstacles``
+later (:func:`swept_polygon`: the region it sweeps within ORCA's obstacle horizon, so the robot keeps
+clear of the way it is coming; RVO2 gives a robot the whole responsibility for an obstacle, which is
+right for one that does not give way, whereas an obstacle modelled as an ORCA agent would be assumed
+to take half); the guidance is re-routed around them every step too. The baseline knows each
+obstacle's true velocity, as the planners do.
+
 The simulated world is that of :func:`formation_planner.sim.simulate`: the same integration step and
 exact unicycle integration, the same pose noise (measured poses feed ORCA and the tracking law) and
 process noise drawn in the same order from the same seed, the same goal tolerance and time limit.
@@ -47,10 +56,11 @@ from numpy.typing import NDArray
 
 from .dynamics import integrate_exact
 from .exceptions import FormationError
+from .geometry import ConvexPolygon
 from .guide import Router
 from .planner import plan_duration_hint
 from .plotting import RunView
-from .safety import TrajectoryFigures, trajectory_figures
+from .safety import TrajectoryFigures
 from .scenario import Limits, Scenario
 from .settings import SimSettings
 
@@ -130,6 +140,30 @@ def track_velocity(theta: float, u: FloatArray, limits: Limits, heading_gain: fl
     return float(v), float(w)
 
 
+def swept_polygon(poly: ConvexPolygon, shift: FloatArray) -> ConvexPolygon:
+    """The convex hull of ``poly`` and ``poly`` translated by ``shift`` (2,), m: the region a polygon
+    moving in a straight line sweeps (Andrew's monotone chain over both sets of vertices)."""
+    pts = np.concatenate([poly.vertices, poly.vertices + np.asarray(shift, dtype=float).reshape(1, 2)])
+    if float(np.hypot(*shift)) < 1e-9:
+        return poly
+    order = sorted({(round(float(x), 12), round(float(y), 12)) for x, y in pts})
+
+    def cross(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list[tuple[float, float]] = []
+    for p in order:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 1e-15:
+            lower.pop()
+        lower.append(p)
+    upper: list[tuple[float, float]] = []
+    for p in reversed(order):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 1e-15:
+            upper.pop()
+        upper.append(p)
+    return ConvexPolygon.from_vertices(lower[:-1] + upper[:-1])  # counter-clockwise
+
+
 class OrcaController:
     """ORCA velocities for every robot of a scenario, one control step at a time.
 
@@ -155,35 +189,53 @@ class OrcaController:
             raise BaselineUnavailable(
                 f"the ORCA baseline needs pyrvo ({ex}); install it with pip install -e '.[bench]'"
             ) from None
+        self._pyrvo = pyrvo
         self.scenario = scenario
-        self.settings = s = settings or OrcaSettings()
+        self.settings = settings or OrcaSettings()
         self.period = float(period if period is not None else scenario.sim.replan_period)
-        self.radii = orca_radii(scenario, s.radius_margin)
+        self.radii = orca_radii(scenario, self.settings.radius_margin)
         self.goals = scenario.goals
+        self._sim: Any = None
+        self._routers: dict[float, Router] = {}
+        self._build(scenario.world_at(0.0).polygons if scenario.dynamic else scenario.obstacles)
+        self.preferred = np.zeros((len(scenario.robots), 2))
+        self.last_orca_ms = 0.0  # wall-clock time of the last RVO2 step alone
+
+    def _build(self, obstacles: tuple[ConvexPolygon, ...]) -> None:
+        """A fresh RVO2 simulator with the robots, ``obstacles`` and the arena, and the guidance."""
+        s, scenario = self.settings, self.scenario
         v_max = scenario.limits.v_max
-        self._sim = pyrvo.RVOSimulator()
-        self._sim.set_time_step(self.period)
-        self._sim.set_agent_defaults(
+        sim = self._pyrvo.RVOSimulator()
+        sim.set_time_step(self.period)
+        sim.set_agent_defaults(
             s.neighbor_distance, s.max_neighbors, s.time_horizon, s.time_horizon_obstacles, 0.1, v_max
         )
         for k, rob in enumerate(scenario.robots):
-            i = self._sim.add_agent((rob.start[0], rob.start[1]))
+            i = sim.add_agent((rob.start[0], rob.start[1]))
             assert i == k
-            self._sim.set_agent_radius(i, float(self.radii[k]))
-            self._sim.set_agent_max_speed(i, v_max)
-        for o in scenario.obstacles:  # ConvexPolygon vertices are counter-clockwise, as RVO2 wants
-            self._sim.add_obstacle([(float(x), float(y)) for x, y in o.vertices])
+            sim.set_agent_radius(i, float(self.radii[k]))
+            sim.set_agent_max_speed(i, v_max)
+        for o in obstacles:  # ConvexPolygon vertices are counter-clockwise, as RVO2 wants
+            sim.add_obstacle([(float(x), float(y)) for x, y in o.vertices])
         a = scenario.arena  # the floor as a bounding ("negative", clockwise) obstacle
-        self._sim.add_obstacle(
-            [(a.x_min, a.y_min), (a.x_min, a.y_max), (a.x_max, a.y_max), (a.x_max, a.y_min)]
-        )
-        self._sim.process_obstacles()
+        sim.add_obstacle([(a.x_min, a.y_min), (a.x_min, a.y_max), (a.x_max, a.y_max), (a.x_max, a.y_min)])
+        sim.process_obstacles()
+        self._sim = sim
         # One router per distinct ORCA radius (robots of one size share a visibility graph).
-        self._routers: dict[float, Router] = {}
-        for r in np.unique(self.radii):
-            self._routers[float(r)] = Router(scenario.obstacles, scenario.arena, float(r) + s.guide_margin)
-        self.preferred = np.zeros((len(scenario.robots), 2))
-        self.last_orca_ms = 0.0  # wall-clock time of the last RVO2 step alone
+        self._routers = {
+            float(r): Router(obstacles, scenario.arena, float(r) + s.guide_margin)
+            for r in np.unique(self.radii)
+        }
+
+    def obstacles_at(self, t: float) -> tuple[ConvexPolygon, ...]:
+        """What ORCA avoids at ``t`` (s): the obstacles that exist then, each moving one swept over
+        ``time_horizon_obstacles`` (:func:`swept_polygon`)."""
+        w = self.scenario.world_at(t)
+        tau = self.settings.time_horizon_obstacles
+        return tuple(
+            swept_polygon(p, tau * v) if np.any(v != 0.0) else p
+            for p, v in zip(w.polygons, w.velocities, strict=True)
+        )
 
     def preferred_velocities(self, positions: FloatArray) -> FloatArray:
         """Preferred velocity of each robot (R, 2): to its next waypoint, slowing near its goal, m/s."""
@@ -200,9 +252,11 @@ class OrcaController:
             out[idx] = np.where(n[:, None] > 1e-9, d / np.maximum(n, 1e-9)[:, None] * speed[:, None], 0.0)
         return out
 
-    def step(self, poses: FloatArray, velocities: FloatArray) -> FloatArray:
+    def step(self, poses: FloatArray, velocities: FloatArray, t: float = 0.0) -> FloatArray:
         """ORCA velocities (R, 2) for measured ``poses`` (R, 3) and current world-frame ``velocities``
-        (R, 2), m/s."""
+        (R, 2), m/s, at time ``t`` (s: where the moving obstacles are)."""
+        if self.scenario.dynamic:
+            self._build(self.obstacles_at(t))
         pref = self.preferred_velocities(poses)
         self.preferred = pref
         for i in range(len(pref)):
@@ -287,7 +341,7 @@ def simulate_orca(
             measured[:, 2] += rng.normal(0.0, s.pose_noise / 0.1, R)
         if i % steps_per_replan == 0:
             t0 = time.perf_counter()
-            u = ctrl.step(measured, vel)
+            u = ctrl.step(measured, vel, t)
             updates.append(OrcaUpdate(t, (time.perf_counter() - t0) * 1e3, ctrl.last_orca_ms, u.copy()))
         v = np.zeros(R)
         w = np.zeros(R)
@@ -308,9 +362,9 @@ def simulate_orca(
             break
     T = np.array(times)
     X = np.stack(samples, axis=1)
-    fig = trajectory_figures(
-        T, X[:, :, :2], scenario.radii, scenario.obstacles, scenario.arena, scenario.d_min
-    )
+    from .sim import run_figures  # moving obstacles judged where they truly are
+
+    fig = run_figures(scenario, T, X)
     return BaselineResult(
         scenario=scenario,
         settings=ctrl.settings,
@@ -383,6 +437,14 @@ def baseline_report_dict(res: BaselineResult) -> dict[str, Any]:
         },
         "robots": robots,
         "obstacles": [np.round(o.vertices, 6).tolist() for o in scen.obstacles],
+        "obstacle_motion": [
+            {
+                "velocity": list(scen.motion(k).velocity),
+                "appears": scen.motion(k).appears,
+                "disappears": scen.motion(k).disappears if math.isfinite(scen.motion(k).disappears) else None,
+            }
+            for k in range(len(scen.obstacles))
+        ],
         "replans": [
             {
                 "t": round(u.t, 4),
@@ -419,6 +481,16 @@ def baseline_run_view(res: BaselineResult, preview_s: float = 1.0) -> RunView:
         states=res.states,
         leader=scen.formation.leader,
         plans=plans,
+        obstacle_velocities=np.array([scen.motion(k).velocity for k in range(len(scen.obstacles))]).reshape(
+            -1, 2
+        )
+        if scen.dynamic
+        else None,
+        obstacle_intervals=[
+            (scen.motion(k).appears, scen.motion(k).disappears) for k in range(len(scen.obstacles))
+        ]
+        if scen.dynamic
+        else None,
     )
 
 

@@ -17,6 +17,9 @@ Entry points
 :func:`crossing_scenarios`
     ``count`` valid scenarios (each loads with :func:`~formation_planner.scenario.scenario_from_dict`)
     from one seed, deterministic.
+:func:`moving_scenario`, :func:`moving_scenarios`
+    The moving-obstacle layout: 2-5 robots crossing the arena, 1-3 boxes or discs (0.1-0.4 m/s) timed
+    to cross their straight ways.
 """
 
 from __future__ import annotations
@@ -193,6 +196,137 @@ def crossing_scenarios(seed: int, count: int, prefix: str = "cross") -> list[dic
                 f"only {len(out)} of {count} crossing scenarios in {draws} draws (seed {seed})"
             )
         data = crossing_scenario(rng, f"{prefix}_{seed}_{draws}")
+        draws += 1
+        if data is None:
+            continue
+        try:
+            scenario_from_dict(data)
+        except ScenarioError:
+            continue
+        out.append(data)
+    return out
+
+
+# --- moving obstacles crossing the robots' paths ---------------------------------------------------
+
+#: Moving obstacles of a draw: speeds (m/s), box sides and disc radii (m).
+MOVING_SPEED_MPS = (0.1, 0.4)
+MOVING_BOX_M = (0.2, 0.45)
+MOVING_DISC_M = (0.12, 0.3)
+#: Starts and goals keep this far from every moving obstacle's whole track (its line), m beyond its
+#: size: the obstacle crosses the robots' paths, not their parking places.
+TRACK_CLEARANCE_M = 0.3
+
+
+def _line_distance(p: list[float], a: np.ndarray, d: np.ndarray) -> float:
+    """Distance from ``p`` to the infinite line through ``a`` along the unit direction ``d``."""
+    q = np.asarray(p, dtype=float) - a
+    return float(abs(q[0] * d[1] - q[1] * d[0]))
+
+
+def moving_scenario(rng: np.random.Generator, name: str) -> dict[str, Any] | None:
+    """One draw with 1-3 moving boxes or discs, each timed to cross a robot's straight way to its goal.
+
+    2-5 robots start near the left edge facing roughly +x, with goals near the right edge. For each
+    obstacle a robot and a point 30-70 % along its straight way are drawn; the obstacle moves at
+    0.1-0.4 m/s in a direction 45-135 degrees off that way, placed so that it is at that point when
+    the robot would be there at 85 % of ``v_max`` (plus 1 s to start): without avoidance they meet. Its
+    whole track keeps ``TRACK_CLEARANCE_M`` beyond its size from every start and goal, so it crosses
+    the ways, not the parking places. Returns None when the draw leaves no room.
+    """
+    W, H = float(rng.uniform(2.0, 3.5)), float(rng.uniform(1.2, 1.8))  # half sizes, m
+    n = int(rng.integers(2, 6))
+    v_max = _r(rng.uniform(0.2, 0.35))
+    starts: list[list[float]] = []
+    goals: list[list[float]] = []
+    for _ in range(n):
+        for _ in range(100):
+            p = [_r(rng.uniform(-W + 0.3, -W + 1.0)), _r(rng.uniform(-H + 0.3, H - 0.3))]
+            if all(math.dist(p, q) >= 0.35 for q in starts):
+                starts.append(p)
+                break
+        else:
+            return None
+        for _ in range(100):
+            q = [_r(rng.uniform(W - 1.0, W - 0.3)), _r(rng.uniform(-H + 0.3, H - 0.3))]
+            if all(math.dist(q, g) >= 0.35 for g in goals):
+                goals.append(q)
+                break
+        else:
+            return None
+    obstacles: list[dict[str, Any]] = []
+    for _ in range(int(rng.integers(1, 4))):
+        for _ in range(50):
+            r = int(rng.integers(0, n))
+            a, b = np.asarray(starts[r]), np.asarray(goals[r])
+            way = b - a
+            f = float(rng.uniform(0.3, 0.7))
+            meet = a + f * way
+            t_meet = f * float(np.linalg.norm(way)) / (0.85 * v_max) + 1.0
+            ang = math.atan2(way[1], way[0]) + float(rng.choice([-1.0, 1.0])) * float(
+                rng.uniform(math.pi / 4, 3 * math.pi / 4)
+            )
+            d = np.array([math.cos(ang), math.sin(ang)])
+            speed = float(rng.uniform(*MOVING_SPEED_MPS))
+            disc = bool(rng.random() < 0.5)
+            size = float(rng.uniform(*(MOVING_DISC_M if disc else MOVING_BOX_M)))
+            reach = size if disc else size / math.sqrt(2.0)  # half diagonal of a box
+            if any(_line_distance(p, meet, d) < reach + TRACK_CLEARANCE_M + RADIUS_M for p in starts + goals):
+                continue
+            c0 = meet - d * speed * t_meet  # its centre at t = 0
+            vel = [_r(d[0] * speed), _r(d[1] * speed)]
+            if disc:
+                obstacles.append(
+                    {"disc": {"centre": [_r(c0[0]), _r(c0[1])], "radius": _r(size)}, "velocity": vel}
+                )
+            else:
+                h = size / 2
+                obstacles.append(
+                    {
+                        "vertices": [
+                            [_r(c0[0] - h), _r(c0[1] - h)],
+                            [_r(c0[0] + h), _r(c0[1] - h)],
+                            [_r(c0[0] + h), _r(c0[1] + h)],
+                            [_r(c0[0] - h), _r(c0[1] + h)],
+                        ],
+                        "velocity": vel,
+                    }
+                )
+            break
+        else:
+            return None
+    robots = [
+        {"id": f"r{j}", "radius": RADIUS_M, "start": [*a, _r(rng.uniform(-0.6, 0.6))], "goal": b}
+        for j, (a, b) in enumerate(zip(starts, goals, strict=True))
+    ]
+    return {
+        "name": name,
+        "description": f"moving: {len(obstacles)} moving obstacle(s) timed to cross the robots' ways",
+        "arena": {"x": [_r(-W), _r(W)], "y": [_r(-H), _r(H)]},
+        "robots": robots,
+        "obstacles": obstacles,
+        "formation": {"leader": "r0"},
+        "weights": {"goal": 0.35, "smooth": 0.45, "ref": 0.1, "leader": 0.1},
+        "limits": {"v_max": v_max, "omega_max": 2.0},
+        "d_min": D_MIN_M,
+    }
+
+
+def moving_scenarios(seed: int, count: int, prefix: str = "moving") -> list[dict[str, Any]]:
+    """``count`` valid :func:`moving_scenario` draws from ``seed`` (names ``{prefix}_{seed}_{draw}``).
+
+    Raises
+    ------
+    ScenarioError
+        When 50 draws per scenario did not give ``count`` valid ones.
+    """
+    rng = np.random.default_rng(seed)
+    out: list[dict[str, Any]] = []
+    draws = 0
+    while len(out) < count:
+        if draws >= 50 * max(count, 1):
+            raise ScenarioError(f"only {len(out)} of {count} moving scenarios in {draws} draws (seed {seed})")
+        data = moving_scenario(rng, f"{prefix}_{seed}_{draws}")
         draws += 1
         if data is None:
             continue

@@ -82,12 +82,25 @@ class RunView:
         return o.translated(t * self.obstacle_velocities[k])
 
     def obstacle_span(self, k: int) -> tuple[float, float]:
-        """First and last time of the run at which obstacle ``k`` exists (s)."""
+        """First and last time of the run at which obstacle ``k`` exists and overlaps the arena (s;
+        ``t1 < t0`` when it never does)."""
         t0, t1 = float(self.times[0]), float(self.times[-1])
-        if self.obstacle_intervals is None:
+        if self.obstacle_intervals is not None:
+            a, b = self.obstacle_intervals[k]
+            t0, t1 = max(t0, a), min(t1, b - 1e-6)
+        if t1 < t0:
             return t0, t1
-        a, b = self.obstacle_intervals[k]
-        return max(t0, a), min(t1, b - 1e-6)
+        a = self.arena
+        ts = np.linspace(t0, t1, 400)
+        seen = []
+        for t in ts:
+            o = self.obstacle_at(k, float(t))
+            if o is None:
+                continue
+            lo, hi = o.vertices.min(axis=0), o.vertices.max(axis=0)
+            if lo[0] <= a.x_max and hi[0] >= a.x_min and lo[1] <= a.y_max and hi[1] >= a.y_min:
+                seen.append(float(t))
+        return (seen[0], seen[-1]) if seen else (t1, t0)
 
 
 def _colors(n: int) -> list[tuple[float, float, float, float]]:
@@ -218,7 +231,7 @@ def plot_trajectories(v: RunView, path: str | Path) -> Path:
         cb = fig.colorbar(lc_last, ax=ax, fraction=0.025, pad=0.01)
         cb.set_label("time [s]")
     moving = (
-        "; red: a moving or appearing obstacle, dashed at its first time, filled at its last"
+        "; red: moving/appearing obstacle, dashed: first, filled: last"
         if any(v.dynamic(k) for k in range(len(v.obstacles)))
         else ""
     )

@@ -11,7 +11,11 @@ Groups of runs (:func:`plan_runs`):
     also runs the camera;
 ``crossing``
     random crossing scenarios (:mod:`formation_planner.crossing`: 3-6 robots, random headings and
-    goals, passages 0.35-0.6 m) x each planner, same noise, the first seed.
+    goals, passages 0.35-0.6 m) x each planner, same noise, the first seed;
+``moving``
+    random scenarios with 1-3 moving boxes or discs (0.1-0.4 m/s) timed to cross the robots' ways
+    (:func:`formation_planner.crossing.moving_scenario`: 2-5 robots) x each planner, same noise, the
+    first seed; judged against where each obstacle is at every instant.
 
 Every run is its own process: ``formation-sim`` (``python -m formation_planner.cli.sim``) for the
 planners, ``python -m formation_planner.baseline`` for the ORCA baseline, each writing a
@@ -31,7 +35,7 @@ JSON (``--json F``)::
 
     {"settings": {...}, "runs": [run...], "summary": {"groups": {group: {planner: agg, "all": agg}},
      "planners": {planner: agg}, "overall": agg}, "failures": [run...],
-     "crossing_scenarios": {name: scenario mapping}}
+     "crossing_scenarios": {name: scenario mapping}}   # the crossing and the moving draws
 
     run = {"group", "scenario", "planner", "seed", "ok", "reached", "collided", "error", "cause",
            "arrival_s", "t_end_s", "min_obstacle_clearance_m", "min_robot_distance_m",
@@ -64,6 +68,7 @@ from .metrics import percentiles, report_figures, status_fractions
 GROUP_SHIPPED = "shipped"
 GROUP_BUSY = "shipped_busy"
 GROUP_CROSSING = "crossing"
+GROUP_MOVING = "moving"
 PLANNERS = ("milp", "ccilq", "orca")
 
 
@@ -83,6 +88,10 @@ class SweepSettings:
         Number of random crossing scenarios.
     random_seed : int
         Seed of the crossing generator.
+    moving : int
+        Number of random scenarios with moving obstacles.
+    moving_seed : int
+        Seed of their generator.
     busy : bool
         Also run the shipped group with one core kept busy.
     pose_noise : float
@@ -100,6 +109,8 @@ class SweepSettings:
     only: tuple[str, ...] | None = None
     random: int = 100
     random_seed: int = 1
+    moving: int = 20
+    moving_seed: int = 1
     busy: bool = True
     pose_noise: float = 0.003
     process_noise: float = 0.005
@@ -114,6 +125,8 @@ class SweepSettings:
             raise FormationError("--seeds needs at least one seed")
         if self.random < 0:
             raise FormationError(f"--random must be >= 0, got {self.random}")
+        if self.moving < 0:
+            raise FormationError(f"--moving must be >= 0, got {self.moving}")
         if self.deterministic and not sim_supports_deterministic():
             raise FormationError(
                 "--deterministic: formation-sim has no --deterministic option yet (issue 8, item 4); "
@@ -161,9 +174,9 @@ def shipped_scenario_files(directory: Path, only: Sequence[str] | None = None) -
 def plan_runs(
     settings: SweepSettings, scenario_dir: Path, work_dir: Path
 ) -> tuple[list[RunSpec], dict[str, dict[str, Any]]]:
-    """Every run of the sweep, in order (shipped, shipped_busy, crossing), and the crossing scenarios
-    (written as YAML files into ``work_dir``)."""
-    from .crossing import crossing_scenarios
+    """Every run of the sweep, in order (shipped, shipped_busy, crossing, moving), and the random
+    scenarios (written as YAML files into ``work_dir``)."""
+    from .crossing import crossing_scenarios, moving_scenarios
 
     files = shipped_scenario_files(scenario_dir, settings.only)
     runs: list[RunSpec] = []
@@ -183,6 +196,15 @@ def plan_runs(
             crossing[data["name"]] = data
             for p in settings.planners:
                 runs.append(RunSpec(GROUP_CROSSING, data["name"], str(path), p, settings.seeds[0], False))
+    if settings.moving:
+        d = work_dir / "moving"
+        d.mkdir(parents=True, exist_ok=True)
+        for data in moving_scenarios(settings.moving_seed, settings.moving):
+            path = d / f"{data['name']}.yaml"
+            path.write_text(yaml.safe_dump(data, sort_keys=False))
+            crossing[data["name"]] = data
+            for p in settings.planners:
+                runs.append(RunSpec(GROUP_MOVING, data["name"], str(path), p, settings.seeds[0], False))
     return runs, crossing
 
 

@@ -109,3 +109,38 @@ def test_walls_force_the_crossing_robots_through_the_passages(k: int) -> None:
     label, _, x0, y0 = _components(d, 0.31, 0.0)
     cut = [comp(label, x0, y0, r["start"]) != comp(label, x0, y0, r["goal"]) for r in d["robots"]]
     assert sum(cut) >= 2, d["name"]
+
+
+def test_moving_draws_are_valid_and_really_cross() -> None:
+    """Every moving draw loads, has 1-3 moving obstacles at 0.1-0.4 m/s, keeps them off the starts and
+    goals, and the robots' naive motion (straight to the goal at 85 % of v_max after 1 s) runs into
+    one: judged by the sweep's own geometry against where each obstacle is at every instant."""
+    import numpy as np
+
+    from formation_planner.crossing import MOVING_SPEED_MPS, moving_scenarios
+    from formation_planner.metrics import ObstacleTrack, min_obstacle_clearance
+    from formation_planner.scenario import scenario_from_dict
+
+    draws = moving_scenarios(7, 12)
+    assert moving_scenarios(7, 12) == draws  # deterministic
+    for d in draws:
+        sc = scenario_from_dict(d)
+        assert 1 <= len(sc.obstacles) <= 3 and sc.dynamic
+        motion = [sc.motion(k) for k in range(len(sc.obstacles))]
+        speeds = [float(np.hypot(*m.velocity)) for m in motion]
+        assert all(MOVING_SPEED_MPS[0] - 0.01 <= s <= MOVING_SPEED_MPS[1] + 0.01 for s in speeds)
+        T = np.arange(0.0, 60.0, 0.05)
+        v = 0.85 * sc.limits.v_max
+        paths = []
+        for r in sc.robots:
+            a, b = np.array(r.start[:2]), np.array(r.goal)
+            L = float(np.linalg.norm(b - a))
+            s = np.clip((T - 1.0) * v, 0.0, L)
+            paths.append(a + (s / L)[:, None] * (b - a))
+        tracks = [ObstacleTrack(m.velocity) for m in motion]
+        polys = [o.vertices for o in sc.obstacles]
+        assert min_obstacle_clearance(np.stack(paths), sc.radii, polys, T, tracks) < -0.05, d["name"]
+        # nobody is run over where it stands: starts and goals clear of every obstacle's whole track
+        parked = np.array([[*r.start[:2]] for r in sc.robots] + [list(r.goal) for r in sc.robots])
+        still = np.repeat(parked[:, None, :], len(T), axis=1)
+        assert min_obstacle_clearance(still, np.full(len(parked), 0.08), polys, T, tracks) > 0.2

@@ -174,22 +174,24 @@ def test_busy_core_runs_a_busy_loop_until_stopped() -> None:
 def test_sweep_cli_on_a_slice_writes_the_documented_json(tmp_path: Path) -> None:
     out = tmp_path / "rel.json"
     args = ["--reliability", "--only", "seed_1", "--seeds", "1", "--random", "1", "--planners", "orca"]
-    assert main([*args, "--json", str(out), "--quiet"]) == 0
+    assert main([*args, "--moving", "1", "--json", str(out), "--quiet"]) == 0
     data = json.loads(out.read_text())
     assert set(data) == {"settings", "runs", "summary", "failures", "crossing_scenarios"}
     assert [(r["group"], r["scenario"], r["planner"]) for r in data["runs"]] == [
         ("shipped", "seed_1", "orca"),
         ("shipped_busy", "seed_1", "orca"),
         ("crossing", "cross_1_0", "orca"),
+        ("moving", "moving_1_0", "orca"),
     ]
     for r in data["runs"]:
         assert set(r) >= RUN_KEYS and r["ok"] and r["error"] is None
-    assert set(data["summary"]["groups"]) == {"shipped", "shipped_busy", "crossing"}
+    assert set(data["summary"]["groups"]) == {"shipped", "shipped_busy", "crossing", "moving"}
     for g in data["summary"]["groups"].values():
         assert set(g["orca"]) >= AGG_KEYS and set(g["all"]) >= AGG_KEYS
     assert data["summary"]["overall"]["reach_rate"] == 1.0 and data["failures"] == []
     assert data["settings"]["pose_noise"] == 0.003 and data["settings"]["process_noise"] > 0
-    assert set(data["crossing_scenarios"]) == {"cross_1_0"}
+    assert set(data["crossing_scenarios"]) == {"cross_1_0", "moving_1_0"}
+    assert data["crossing_scenarios"]["moving_1_0"]["obstacles"][0]["velocity"]  # it moves
 
 
 def test_sweep_cli_with_a_planner_and_bad_options(tmp_path: Path) -> None:
@@ -201,6 +203,8 @@ def test_sweep_cli_with_a_planner_and_bad_options(tmp_path: Path) -> None:
         "--seeds",
         "2",
         "--random",
+        "0",
+        "--moving",
         "0",
         "--no-busy",
         "--planners",

@@ -15,7 +15,8 @@ figures, then the side-by-side section) and for the MILP a heat map PNG (same st
 animation).
 
 ``--reliability`` runs :func:`formation_planner.reliability.run_sweep` instead (shipped scenarios x
-planners x seeds, quiet and with one core busy, and random crossing scenarios; each run its own
+planners x seeds, quiet and with one core busy, random crossing scenarios and random scenarios with
+moving obstacles (``--moving N``); each run its own
 process), prints one line per run and a summary, writes the JSON, copies failed runs' reports to
 ``FILE_failures/``, and exits 1 when any run failed. Subsets: ``--only``, ``--seeds``, ``--random N``,
 ``--no-busy``, ``--planners``.
@@ -76,6 +77,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--seeds", nargs="+", type=int, default=None, help="noise seeds (default: 1 2 3 4 5)")
     r.add_argument("--random", type=int, default=None, help="random crossing scenarios (default: 100)")
     r.add_argument("--random-seed", type=int, default=1, help="seed of the crossing generator")
+    r.add_argument("--moving", type=int, default=None, help="random moving-obstacle scenarios (default: 20)")
+    r.add_argument("--moving-seed", type=int, default=1, help="seed of the moving-obstacle generator")
     r.add_argument("--no-busy", action="store_true", help="skip the group with one core kept busy")
     r.add_argument("--pose-noise", type=float, default=None, help="m (default: 0.003)")
     r.add_argument("--process-noise", type=float, default=None, help="m/sqrt(s) (default: 0.005)")
@@ -243,6 +246,8 @@ def _reliability(args: argparse.Namespace, out: Path) -> int:
         only=tuple(_names(args.only)) if args.only else None,
         random=args.random if args.random is not None else base.random,
         random_seed=args.random_seed,
+        moving=args.moving if args.moving is not None else base.moving,
+        moving_seed=args.moving_seed,
         busy=not args.no_busy,
         pose_noise=args.pose_noise if args.pose_noise is not None else base.pose_noise,
         process_noise=args.process_noise if args.process_noise is not None else base.process_noise,
