@@ -27,8 +27,8 @@ topic                     type                             meaning
 ========================  ===============================  ==========================================
 
 QoS (see the ``*_QOS`` settings below; :mod:`formation_msgs_py.qos` builds the rclpy profiles): poses and
-ground truth best effort, plans and commands reliable, goal / e-stop / status / markers / driver status
-reliable and transient local on the publishing side. Subscribers take their side from
+ground truth best effort, plans and commands reliable, goal / e-stop / status / markers / obstacles /
+driver status reliable and transient local on the publishing side. Subscribers take their side from
 :func:`subscription_qos`: TRANSIENT_LOCAL where a late joiner must see the last message (the goal and
 the e-stop: a planner that restarts sees the goal still published, a driver that restarts sees a
 standing stop), VOLATILE everywhere else (matches any publisher). A transient-local subscriber does

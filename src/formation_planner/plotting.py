@@ -86,8 +86,8 @@ class RunView:
         ``t1 < t0`` when it never does)."""
         t0, t1 = float(self.times[0]), float(self.times[-1])
         if self.obstacle_intervals is not None:
-            a, b = self.obstacle_intervals[k]
-            t0, t1 = max(t0, a), min(t1, b - 1e-6)
+            appears, gone = self.obstacle_intervals[k]
+            t0, t1 = max(t0, appears), min(t1, gone - 1e-6)
         if t1 < t0:
             return t0, t1
         a = self.arena

@@ -839,6 +839,8 @@ class RecedingPlanner:
                 self.on_stuck(plan)
             return self.accept(PlanStatus.REACTIVE, plan, t_start, f"reactive mode: {why}", None, stats)
         why = f"{why}; reactive plan failed verification: {bad[0]}"
+        if self.world_t.moving:
+            return self._recover_moving(t, x0, clear, plan, bad, why, t_start, stats)
         if self.last_plan is not None and self.last_plan.ids == self.scenario.ids:
             trimmed = self.last_plan.trimmed(t)
             return self.accept(
@@ -846,6 +848,56 @@ class RecedingPlanner:
             )
         hold = Plan.at_rest(self.scenario.ids, t, self.dt, N, x0)
         return self.accept(PlanStatus.INFEASIBLE, hold, t_start, f"no safe plan, holding: {why}", None, stats)
+
+    def _recover_moving(
+        self,
+        t: float,
+        x0: FloatArray,
+        clear: Clearances,
+        reactive: Plan,
+        bad: list[Violation],
+        why: str,
+        t_start: float,
+        stats: dict[str, float],
+    ) -> PlanResult:
+        """:meth:`recover` when obstacles move: one moving onto a robot can leave no plan safe over the
+        whole horizon (standing still included), and the previous plan, padded at rest, was only
+        checked up to its own end. Of the reactive plan, the previous plan trimmed and a hold, each
+        checked against where the obstacles go, keep the one whose first violation comes latest (it
+        is replanned at the next tick); ties go to the reactive plan, then to the previous one."""
+        N = self.settings.horizon
+
+        def first(v: list[Violation]) -> float:
+            return min((x.step for x in v), default=math.inf)
+
+        options: list[tuple[float, int, PlanStatus, Plan, str]] = [
+            (
+                first(bad),
+                2,
+                PlanStatus.REACTIVE,
+                reactive,
+                f"reactive mode (safe for {first(bad):g} steps): {why}",
+            )
+        ]
+        if self.last_plan is not None and self.last_plan.ids == self.scenario.ids:
+            trimmed = self.last_plan.trimmed(t)
+            f = first(self.verify(trimmed, clear))
+            options.append(
+                (
+                    f,
+                    1,
+                    PlanStatus.FALLBACK,
+                    trimmed,
+                    f"fallback to the previous plan (safe for {f:g} steps): {why}",
+                )
+            )
+        hold = Plan.at_rest(self.scenario.ids, t, self.dt, N, x0)
+        f = first(self.verify(hold, clear))
+        options.append(
+            (f, 0, PlanStatus.INFEASIBLE, hold, f"no safe plan, holding (safe for {f:g} steps): {why}")
+        )
+        _, _, status, plan, msg = max(options, key=lambda o: (o[0], o[1]))
+        return self.accept(status, plan, t_start, msg, None, stats)
 
     def safe_fallback(self, t: float, poses: ArrayLike, why: str, t_start: float | None = None) -> PlanResult:
         """What :meth:`recover` gives from ``poses`` at ``t`` without any solve: the reactive plan, else
