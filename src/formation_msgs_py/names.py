@@ -18,6 +18,8 @@ topic                     type                             meaning
                                                            formation_msgs_py.goal_pose)
 ``/formation/status``     std_msgs/String (JSON)           planner state, solve times, rejections
 ``/formation/markers``    visualization_msgs/MarkerArray   obstacles, plans, goal slots (RViz)
+``/formation/obstacles``  visualization_msgs/MarkerArray   obstacles that change at run time: one marker
+                                                           per obstacle (formation_msgs_py.obstacles)
 ``/tracker/status``       std_msgs/String (JSON)           tracker frame rate, latency, robots seen
 ``/tracker/image``        sensor_msgs/Image                annotated camera image (optional)
 ``/formation/estop``      std_msgs/Bool                    emergency stop: true stops every robot until
@@ -28,8 +30,8 @@ topic                     type                             meaning
 ========================  ===============================  ==========================================
 
 QoS (see the ``*_QOS`` settings below; :mod:`formation_msgs_py.qos` builds the rclpy profiles): poses and
-ground truth best effort, plans and commands reliable, goal / e-stop / status / markers / driver status
-reliable and transient local on the publishing side. Subscribers take their side from
+ground truth best effort, plans and commands reliable, goal / e-stop / status / markers / obstacles /
+driver status reliable and transient local on the publishing side. Subscribers take their side from
 :func:`subscription_qos`: TRANSIENT_LOCAL where a late joiner must see the last message (the goal and
 the e-stop: a planner that restarts sees the goal still published, a driver that restarts sees a
 standing stop), VOLATILE everywhere else (matches any publisher). A transient-local subscriber does
@@ -37,7 +39,8 @@ not match a volatile publisher, so ``ros2 topic pub`` to ``/formation/goal`` or 
 needs ``--qos-durability transient_local --qos-reliability reliable``.
 
 Node names: ``formation_planner``, ``jetbot_driver``, ``jetbot_motors``, ``formation_sim``,
-``formation_record``, ``formation_replay``, ``formation_goal``, ``formation_estop``, ``formation_demo``
+``formation_record``, ``formation_replay``, ``formation_goal``, ``formation_obstacle``, ``formation_estop``,
+``formation_demo``
 (constants ``*_NODE`` below).
 """
 
@@ -52,6 +55,7 @@ GOAL_TOPIC = "/formation/goal"
 GOAL_POSE_TOPIC = "/formation/goal_pose"
 STATUS_TOPIC = "/formation/status"
 MARKERS_TOPIC = "/formation/markers"
+OBSTACLES_TOPIC = "/formation/obstacles"
 TRACKER_STATUS_TOPIC = "/tracker/status"
 TRACKER_IMAGE_TOPIC = "/tracker/image"
 ESTOP_TOPIC = "/formation/estop"
@@ -112,6 +116,16 @@ GOAL_POSE_QOS = QosSettings(depth=5, reliable=True, transient_local=False)
 GOAL_POSE_SUBSCRIPTION_QOS = QosSettings(depth=5, reliable=False, transient_local=False)
 MARKERS_QOS = QosSettings(depth=1, reliable=True, transient_local=True)
 IMAGE_QOS = QosSettings(depth=2, reliable=False, transient_local=False)
+#: Live obstacles: reliable (a DELETE must not be lost), transient local on the publishing side (a
+#: recorder or a viewer that joins late sees the last message of every running publisher). The
+#: planner subscribes VOLATILE, so it matches any publisher (``ros2 topic pub`` included): the tracker
+#: and the simulator re-send their obstacles with every frame, and an obstacle sent once by
+#: ``formation-obstacle`` is known to the planner that confirmed it (a restarted planner needs it sent
+#: again).
+OBSTACLES_QOS = QosSettings(depth=10, reliable=True, transient_local=True)
+#: Queue depth of the planner's obstacle subscription (bursts from several publishers wait here; the
+#: callback only converts and stores).
+OBSTACLES_SUBSCRIPTION_DEPTH = 50
 #: Emergency stop: reliable and transient local on both sides, so a node that starts (or restarts)
 #: while a stop stands (its publisher is still running) sees it at once.
 ESTOP_QOS = QosSettings(depth=1, reliable=True, transient_local=True, latched_subscribers=True)
@@ -144,6 +158,7 @@ SIM_NODE = "formation_sim"
 RECORD_NODE = "formation_record"
 REPLAY_NODE = "formation_replay"
 GOAL_NODE = "formation_goal"
+OBSTACLE_NODE = "formation_obstacle"
 DEMO_NODE = "formation_demo"
 MOTORS_NODE = "jetbot_motors"
 ESTOP_NODE = "formation_estop"
@@ -189,6 +204,7 @@ FORMATION_TOPICS: dict[str, tuple[str, QosSettings]] = {
     GOAL_POSE_TOPIC: (POSE_TYPE, GOAL_POSE_QOS),
     STATUS_TOPIC: (STRING_TYPE, STATUS_QOS),
     MARKERS_TOPIC: (MARKERS_TYPE, MARKERS_QOS),
+    OBSTACLES_TOPIC: (MARKERS_TYPE, OBSTACLES_QOS),
     TRACKER_STATUS_TOPIC: (STRING_TYPE, STATUS_QOS),
     ESTOP_TOPIC: (BOOL_TYPE, ESTOP_QOS),
     WORLD_TOPIC: (STRING_TYPE, WORLD_QOS),
