@@ -98,6 +98,10 @@ CMD_QOS = QosSettings(depth=5, reliable=True, transient_local=False)
 #: Goals and status: latched, so a late subscriber sees the last one. The goal's subscribers are
 #: transient local too: a planner that (re)starts while a goal sender still publishes gets its goal.
 GOAL_QOS = QosSettings(depth=5, reliable=True, transient_local=True, latched_subscribers=True)
+#: Queue depth of the planner's goal subscription: a burst of goals waits here while the callback
+#: (which only stores the newest, ``formation_planner.ros.goals.GoalInbox``) catches up; beyond this
+#: depth DDS would drop the oldest without a trace.
+GOAL_SUBSCRIPTION_DEPTH = 100
 STATUS_QOS = QosSettings(depth=5, reliable=True, transient_local=True)
 MARKERS_QOS = QosSettings(depth=1, reliable=True, transient_local=True)
 IMAGE_QOS = QosSettings(depth=2, reliable=False, transient_local=False)

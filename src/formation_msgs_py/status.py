@@ -14,7 +14,12 @@ key                    meaning
 ``waiting_for``        robots that have not sent a pose yet
 ``stale``              robots whose pose is older than the timeout (held as obstacles)
 ``goal``               goal in force or null: ``{seq, id, kind, goals: {id: [x, y]}, leader, accepted_at}``
-``goals_received``     goal messages received so far (accepted or not)
+``goals_received``     goal messages handled so far: each one was used, rejected or dropped, so
+                       ``goals_received == goals_used + goals_rejected + goals_dropped`` (a message
+                       is counted once it has been checked, a millisecond or so after it arrived)
+``goals_used``         goal messages taken into force
+``goals_rejected``     goal messages rejected (the last one's reason is in ``last_rejection``)
+``goals_dropped``      goal messages replaced by a newer one before they were checked (newest wins)
 ``last_rejection``     last rejected goal or null: ``{seq, id, reason, at}``
 ``replan``             last replan or null: ``{seq, t0, status, solve_ms, message}``; ``status`` is a
                        ``PlanStatus`` value (``optimal``, ``feasible_within_limit``, ``fallback``,
@@ -69,6 +74,9 @@ class PlannerStatus:
     stale: tuple[str, ...] = ()
     goal: Mapping[str, Any] | None = None
     goals_received: int = 0
+    goals_used: int = 0
+    goals_rejected: int = 0
+    goals_dropped: int = 0
     last_rejection: Mapping[str, Any] | None = None
     replan: Mapping[str, Any] | None = None
     solve_ms: Mapping[str, Any] = field(default_factory=dict)
@@ -89,6 +97,9 @@ class PlannerStatus:
             "stale": list(self.stale),
             "goal": _plain(self.goal),
             "goals_received": self.goals_received,
+            "goals_used": self.goals_used,
+            "goals_rejected": self.goals_rejected,
+            "goals_dropped": self.goals_dropped,
             "last_rejection": _plain(self.last_rejection),
             "replan": _plain(self.replan),
             "solve_ms": _plain(self.solve_ms),
@@ -116,6 +127,9 @@ class PlannerStatus:
             stale=tuple(d.get("stale", ())),
             goal=d.get("goal"),
             goals_received=int(d.get("goals_received", 0)),
+            goals_used=int(d.get("goals_used", 0)),
+            goals_rejected=int(d.get("goals_rejected", 0)),
+            goals_dropped=int(d.get("goals_dropped", 0)),
             last_rejection=d.get("last_rejection"),
             replan=d.get("replan"),
             solve_ms=d.get("solve_ms") or {},

@@ -8,18 +8,29 @@ squared travel from their current positions (:func:`formation_planner.shapes.ass
 
 :func:`goal_from_text` parses and resolves in one step; both raise :class:`GoalError` with the reason,
 which the planner node puts on ``/formation/status`` while the previous goal stays in force.
+:func:`check_goal_message` does the same for a message as it arrives (serialised bytes or text) and
+raises nothing but :class:`GoalError`, whatever the input.
+
+:class:`GoalInbox` hands goal messages from the subscription callback (which only stores them) to the
+thread that checks them: newest wins, and a goal that a newer one replaced before it was checked is
+counted as dropped.
 """
 
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from types import MappingProxyType
 
 import numpy as np
 
-from formation_msgs_py.goal import GoalError, GoalRequest, parse_goal
+# A shape goal's slot assignment uses scipy.optimize (via formation_planner.shapes). Import it here, at
+# start-up: importing it in the first goal's callback took 0.6-1.7 s on a loaded base station.
+import scipy.optimize  # noqa: F401
+
+from formation_msgs_py.goal import GoalError, GoalRequest, goal_text_from_cdr, parse_goal
 
 from ..exceptions import FormationError
 from ..scenario import Formation, Scenario
@@ -91,6 +102,9 @@ def resolve_goal(
         else:
             travel = np.array(req.centre) - starts.mean(axis=0)
             heading = math.atan2(travel[1], travel[0]) if float(np.linalg.norm(travel)) > 1e-9 else 0.0
+        extent = math.hypot(a.width, a.height)
+        if req.spacing > extent:
+            raise GoalError(f"spacing {req.spacing:g} m is larger than the arena (diagonal {extent:.2f} m)")
         try:
             slots = formation_slots(req.shape, len(ids), req.spacing, req.centre, heading)
         except FormationError as ex:
@@ -115,7 +129,100 @@ def goal_from_text(
     goal_in_force: bool = True,
 ) -> ResolvedGoal:
     """Parse a ``/formation/goal`` message and resolve it (raises GoalError with the reason)."""
-    return resolve_goal(scen, parse_goal(text), positions, goal_in_force)
+    req = parse_goal(text)
+    try:
+        return resolve_goal(scen, req, positions, goal_in_force)
+    except GoalError as ex:
+        raise GoalError(str(ex), req.goal_id) from None
+
+
+def check_goal_message(
+    scen: Scenario,
+    message: bytes | str,
+    positions: Mapping[str, Sequence[float]] | None = None,
+    goal_in_force: bool = True,
+) -> ResolvedGoal:
+    """A goal message as received: the serialised ``std_msgs/String`` bytes, or its text.
+
+    Raises
+    ------
+    GoalError
+        And nothing else, whatever ``message`` holds: the reason for a rejection. An error that the
+        checks did not foresee is reported as a GoalError too (its ``__cause__`` is the original
+        exception), so a hostile goal can never stop the node that checks it.
+    """
+    try:
+        text = message if isinstance(message, str) else goal_text_from_cdr(bytes(message))
+        return goal_from_text(scen, text, positions, goal_in_force)
+    except GoalError:
+        raise
+    except Exception as ex:
+        raise GoalError(f"the goal could not be checked ({type(ex).__name__}: {ex})") from ex
+
+
+@dataclass(frozen=True)
+class InboxEntry:
+    """A goal message taken from a :class:`GoalInbox`.
+
+    Attributes
+    ----------
+    seq : int
+        Arrival number (1 for the first goal message).
+    message : bytes or str
+        The message as received.
+    received : float
+        Arrival time, s (the clock the caller of :meth:`GoalInbox.put` uses).
+    dropped : int
+        Goals dropped so far, all of them older than this one (they arrived before it and were replaced
+        before being checked).
+    """
+
+    seq: int
+    message: bytes | str
+    received: float
+    dropped: int
+
+
+class GoalInbox:
+    """Newest-wins hand-off of goal messages between threads (thread-safe).
+
+    :meth:`put` (the subscription callback) stores a message in O(1) and never blocks on anything but
+    this object's own lock; :meth:`take` (the goal checker's thread) returns the newest message not yet
+    taken. A message still waiting when a newer one arrives is dropped and counted, so that every
+    arrival ends up checked or counted as dropped.
+    """
+
+    def __init__(self) -> None:
+        self._cond = threading.Condition()
+        self._pending: tuple[int, bytes | str, float] | None = None
+        self.arrived = 0
+        self.dropped = 0
+
+    def put(self, message: bytes | str, received: float) -> int:
+        """Store ``message`` (arrived at ``received``); returns its arrival number."""
+        with self._cond:
+            self.arrived += 1
+            if self._pending is not None:
+                self.dropped += 1
+            self._pending = (self.arrived, message, received)
+            self._cond.notify()
+            return self.arrived
+
+    def take(self, timeout: float | None = 0.0) -> InboxEntry | None:
+        """The newest message not taken yet, waiting up to ``timeout`` s (None: forever) for one."""
+        with self._cond:
+            if self._pending is None and (timeout is None or timeout > 0):
+                self._cond.wait(timeout)
+            if self._pending is None:
+                return None
+            seq, message, received = self._pending
+            self._pending = None
+            return InboxEntry(seq, message, received, self.dropped)
+
+    def wake(self) -> None:
+        """Wake a thread waiting in :meth:`take` (it returns None): for shutdown."""
+        with self._cond:
+            self._cond.notify_all()
 
 
 def scenario_goal(scen: Scenario, goal_id: str | None = None) -> GoalRequest:

@@ -24,12 +24,17 @@ topic                      type                             direction
 ``/diagnostics``           diagnostic_msgs/DiagnosticArray  published every ``diagnostics_period_s``
 =========================  ===============================  ===========================================
 
-Threads: pose and goal callbacks (a single-threaded executor) only store data under a short lock
-(goal messages are parsed and validated there, which takes microseconds to a millisecond); the replans
-run on a worker thread at ``replan_rate_hz``, so a 20-80 ms solve (or one cut at the planner's time
-limit) never delays a callback. Decisions (waiting, holding for stale robots, goal reached) are made
-by the pure :class:`formation_planner.ros.supervisor.Supervisor`; its docstring explains how ``t0`` is
-chosen (the newest pose stamp) and how latency is absorbed by the drivers.
+Threads: pose and goal callbacks (a single-threaded executor) only store data: a pose under a short
+lock, a goal message (its serialised bytes: the subscription is raw) in a newest-wins inbox
+(:class:`formation_planner.ros.goals.GoalInbox`, queue depth ``names.GOAL_SUBSCRIPTION_DEPTH``). A goal
+thread checks the newest goal outside the lock (bounded parsing, validation against the scenario: up to
+~15 ms for a hostile 64 KiB text) and only hands the result over under it; a goal replaced by a newer
+one before it was checked is counted in ``goals_dropped``, and nothing a goal message holds can stop the
+node (the reason goes to ``last_rejection``). The replans run on a worker thread at ``replan_rate_hz``,
+so a 20-80 ms solve (or one cut at the planner's time limit) never delays a callback. Decisions
+(waiting, holding for stale robots, goal reached) are made by the pure
+:class:`formation_planner.ros.supervisor.Supervisor`; its docstring explains how ``t0`` is chosen (the
+newest pose stamp) and how latency is absorbed by the drivers.
 
 E-stop: ``/formation/estop`` true puts the planner in ``estopped``: it holds every robot where it is and
 replans nothing until a false (the drivers and motors nodes stop on their own, the planner only keeps
@@ -81,7 +86,7 @@ from ..planner import Planner, make_planner
 from ..scenario import Scenario, load_scenario
 from .goal_state import GoalStateError, goal_state_path, load_goal_state, save_goal_state
 from .settings import PlannerNodeSettings, resolve_config_path
-from .supervisor import Action, PoseSample, Supervisor, Tick
+from .supervisor import Action, PoseSample, Supervisor, Tick, check_goal
 
 PROG = "formation-planner"
 
@@ -168,12 +173,16 @@ class PlannerNode(Node):
                 functools.partial(self._on_pose, rid),
                 pose_qos,
             )
-        self.create_subscription(
-            String,
-            names.relative(names.GOAL_TOPIC),
-            self._on_goal,
-            profile(names.subscription_qos(names.GOAL_QOS)),
+        goal_qos = dataclasses.replace(
+            names.subscription_qos(names.GOAL_QOS), depth=names.GOAL_SUBSCRIPTION_DEPTH
         )
+        self.create_subscription(
+            String, names.relative(names.GOAL_TOPIC), self._on_goal, profile(goal_qos), raw=True
+        )
+        self._goal_thread = threading.Thread(
+            target=self._goal_loop, name="formation_planner_goals", daemon=True
+        )
+        self._goal_thread.start()
         self.create_subscription(
             Bool, names.ESTOP_TOPIC, self._on_estop, profile(names.subscription_qos(names.ESTOP_QOS))
         )
@@ -224,14 +233,33 @@ class PlannerNode(Node):
         elif changed:
             self.get_logger().info("e-stop released: replanning from the measured poses")
 
-    def _on_goal(self, msg: Any) -> None:
-        now = self.now_s()
-        with self._lock:
-            ok, why = self.supervisor.on_goal_text(str(msg.data), now)
-        if ok:
-            self.get_logger().info(why)
-        else:
-            self.get_logger().warning(f"goal rejected: {why}")
+    def _on_goal(self, data: bytes) -> None:
+        """Store the goal message (serialised bytes) for the goal thread: O(1), no lock of the loop."""
+        self.supervisor.inbox.put(data, self.now_s())
+
+    def _goal_loop(self) -> None:
+        """Check the newest goal outside the lock; hand it over under the lock (newest wins)."""
+        while not self._stop.is_set():
+            entry = self.supervisor.inbox.take(timeout=0.2)
+            if entry is None:
+                continue
+            try:
+                result = None
+                while result is None:
+                    with self._lock:
+                        ctx = self.supervisor.goal_context()
+                    check = check_goal(entry, ctx)
+                    with self._lock:
+                        result = self.supervisor.hand_over(check, self.now_s())
+                ok, why = result
+                if ok:
+                    self.get_logger().info(why)
+                elif check.unexpected:
+                    self.get_logger().error(f"goal {entry.seq} rejected by an unexpected error: {why}")
+                else:
+                    self.get_logger().warning(f"goal {entry.seq} rejected: {why}")
+            except Exception as ex:  # never lose the goal thread (check_goal itself never raises)
+                self.get_logger().error(f"goal {entry.seq} could not be handled: {type(ex).__name__}: {ex}")
 
     # -- the replan worker ------------------------------------------------------------------------------
 
@@ -371,6 +399,7 @@ class PlannerNode(Node):
     def on_shutdown(self) -> None:
         """Send every robot the stop plan (first), then stop the replan worker."""
         self._stop.set()
+        self.supervisor.inbox.wake()
         with self._lock:
             plan = self.supervisor.stop_plan(self.now_s())
         if plan is not None and self._publish_plan(plan, last=True):
@@ -382,6 +411,8 @@ class PlannerNode(Node):
             self._closing = True
         if self._worker.is_alive():
             self._worker.join(timeout=5.0)
+        if self._goal_thread.is_alive():
+            self._goal_thread.join(timeout=2.0)
         close = getattr(self.planner, "close", None)
         if callable(close):
             close()  # the solver process

@@ -48,7 +48,6 @@ measured pose, already over, so every driver stops at once); :meth:`Supervisor.s
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from collections import deque
 from collections.abc import Mapping
@@ -62,14 +61,14 @@ from numpy.typing import NDArray
 
 from formation_msgs_py import names
 from formation_msgs_py.diagnostics import DiagnosticReport
-from formation_msgs_py.goal import GoalError
+from formation_msgs_py.goal import GoalError, goal_id_of
 from formation_msgs_py.markers import MarkerSpec, formation_markers
 from formation_msgs_py.status import PlannerState, PlannerStatus, rolling_figures
 
 from ..plan import Plan, PlanResult, PlanStatus
 from ..scenario import Scenario
 from .goal_state import SavedGoal
-from .goals import ResolvedGoal, goal_from_text, resolve_goal, scenario_goal
+from .goals import GoalInbox, InboxEntry, ResolvedGoal, check_goal_message, resolve_goal, scenario_goal
 from .health import planner_report
 from .settings import PlannerNodeSettings
 from .tracking import RobotTracking, TrackingMonitor
@@ -122,14 +121,35 @@ class Tick:
     uncontrolled: Mapping[str, tuple[float, float]] = field(default_factory=lambda: MappingProxyType({}))
 
 
-def _goal_id_of(text: str) -> str | None:
+@dataclass(frozen=True, eq=False)
+class GoalContext:
+    """What a goal is checked against (taken under the node's lock, used outside it)."""
+
+    scenario: Scenario
+    positions: Mapping[str, tuple[float, float]]
+    goal_in_force: bool
+    generation: int  # goals taken into force so far: a hand-over checks that none came in between
+
+
+@dataclass(frozen=True, eq=False)
+class GoalCheck:
+    """A checked goal message: the resolved goal, or the reason it was rejected."""
+
+    entry: InboxEntry
+    context: GoalContext
+    resolved: ResolvedGoal | None
+    reason: str = ""
+    goal_id: str | None = None
+    unexpected: bool = False  # the rejection comes from an error the checks did not foresee
+
+
+def check_goal(entry: InboxEntry, ctx: GoalContext) -> GoalCheck:
+    """Check a goal message against ``ctx`` (pure, no lock needed; never raises)."""
     try:
-        d = json.loads(text)
-    except (ValueError, TypeError):
-        return None
-    if isinstance(d, dict) and isinstance(d.get("id"), (str, int)) and not isinstance(d.get("id"), bool):
-        return str(d["id"])
-    return None
+        resolved = check_goal_message(ctx.scenario, entry.message, ctx.positions, ctx.goal_in_force)
+    except GoalError as ex:
+        return GoalCheck(entry, ctx, None, str(ex), ex.goal_id, ex.__cause__ is not None)
+    return GoalCheck(entry, ctx, resolved, goal_id=resolved.request.goal_id)
 
 
 class Supervisor:
@@ -160,7 +180,15 @@ class Supervisor:
         self.poses: dict[str, PoseSample] = {}
         self.goal: ResolvedGoal | None = None
         self.goal_info: dict[str, Any] | None = None
+        # Goal messages: every one that arrived is either used (taken into force), rejected, or dropped
+        # (replaced by a newer one before it was checked: newest wins); goals_received counts those
+        # handled so far, so goals_received == goals_used + goals_rejected + goals_dropped.
+        self.inbox = GoalInbox()
         self.goals_received = 0
+        self.goals_used = 0
+        self.goals_rejected = 0
+        self.goals_dropped = 0
+        self.goal_generation = 0
         self.last_rejection: dict[str, Any] | None = None
         self._pending: ResolvedGoal | None = None
         self.last_plan: Plan | None = None  # the last plan published (replan or hold)
@@ -217,32 +245,50 @@ class Supervisor:
     def positions(self) -> dict[str, tuple[float, float]]:
         return {k: (p.x, p.y) for k, p in self.poses.items()}
 
-    def on_goal_text(self, text: str, now: float) -> tuple[bool, str]:
-        """A ``/formation/goal`` message: accept it (it takes force at the next tick) or reject it with a
-        reason, keeping the goal in force. Returns ``(accepted, reason or summary)``."""
-        self.goals_received += 1
-        try:
-            resolved = goal_from_text(
-                self.scenario, text, self.positions(), goal_in_force=self.goal is not None
-            )
-        except GoalError as ex:
-            self.last_rejection = {
-                "seq": self.goals_received,
-                "id": _goal_id_of(text),
-                "reason": str(ex),
-                "at": now,
-            }
-            return False, str(ex)
-        self._accept(resolved, "topic", now)
-        return True, f"goal {self.goals_received} accepted: {self.goal_info}"
+    def on_goal_text(self, text: bytes | str, now: float) -> tuple[bool, str]:
+        """A ``/formation/goal`` message, handled at once (put, check, hand over): accept it (it takes
+        force at the next tick) or reject it with a reason, keeping the goal in force. Returns
+        ``(accepted, reason or summary)``. The planner node does the same in three steps, the check
+        outside its lock (:meth:`goal_context`, :func:`check_goal`, :meth:`hand_over`)."""
+        self.inbox.put(text, now)
+        entry = self.inbox.take()
+        assert entry is not None
+        result = None
+        while result is None:
+            result = self.hand_over(check_goal(entry, self.goal_context()), now)
+        return result
 
-    def _accept(self, resolved: ResolvedGoal, source: str, now: float) -> None:
+    def goal_context(self) -> GoalContext:
+        """What the next goal is checked against (call under the node's lock; cheap)."""
+        return GoalContext(self.scenario, self.positions(), self.goal is not None, self.goal_generation)
+
+    def hand_over(self, check: GoalCheck, now: float) -> tuple[bool, str] | None:
+        """Take a checked goal into force, or record its rejection (call under the node's lock).
+
+        Returns ``(accepted, summary or reason)``, or None when another goal was taken into force since
+        the check's context was taken: then check it again against a new :meth:`goal_context`.
+        """
+        if check.context.generation != self.goal_generation:
+            return None
+        seq = check.entry.seq
+        self.goals_received = max(self.goals_received, seq)
+        self.goals_dropped = check.entry.dropped
+        if check.resolved is None:
+            self.goals_rejected += 1
+            self.last_rejection = {"seq": seq, "id": check.goal_id, "reason": check.reason, "at": now}
+            return False, check.reason
+        self.goals_used += 1
+        self._accept(check.resolved, "topic", now, seq)
+        return True, f"goal {seq} accepted: {self.goal_info}"
+
+    def _accept(self, resolved: ResolvedGoal, source: str, now: float, seq: int = 0) -> None:
+        self.goal_generation += 1
         self.goal = resolved
         self.scenario = resolved.scenario
         self._pending = resolved
         self.reached = False
         self.goal_info = {
-            "seq": self.goals_received,
+            "seq": seq,
             "id": resolved.request.goal_id,
             "kind": resolved.request.kind,
             "source": source,
@@ -453,6 +499,9 @@ class Supervisor:
             stale=self.stale,
             goal=self.goal_info,
             goals_received=self.goals_received,
+            goals_used=self.goals_used,
+            goals_rejected=self.goals_rejected,
+            goals_dropped=self.goals_dropped,
             last_rejection=self.last_rejection,
             replan=self.replan_info,
             solve_ms=rolling_figures(list(self.solve_ms)),
@@ -525,15 +574,15 @@ class Supervisor:
             )
         resolved = None
         if why is None:
-            try:
-                resolved = goal_from_text(
+            try:  # a file is outside input too: checked like a goal message (only GoalError escapes)
+                resolved = check_goal_message(
                     self.scenario, saved.goal_text, self.positions(), goal_in_force=False
                 )
             except GoalError as ex:
                 why = str(ex)
         if resolved is None:
             msg = f"goal in {where} not restored: {why}"
-            self.last_rejection = {"seq": 0, "id": _goal_id_of(saved.goal_text), "reason": msg, "at": now}
+            self.last_rejection = {"seq": 0, "id": goal_id_of(saved.goal_text), "reason": msg, "at": now}
             return False, msg
         self._accept(resolved, "state file", now)
         assert self.goal_info is not None
