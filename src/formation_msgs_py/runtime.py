@@ -16,12 +16,17 @@ Entry points
 :func:`node_main`
     The whole ``main`` of a node script: ``-h``/``--help`` prints its docstring, other options before
     ``--ros-args`` are refused (exit 2), the rest goes to :func:`run_nodes`.
+:func:`init_rclpy`
+    ``rclpy.init`` for an entry script: a ``--params-file`` that is missing, unreadable, binary, not
+    UTF-8 or not YAML, and ROS arguments rcl cannot parse, print ``prog: error: ...`` (exit 2 for the
+    caller) instead of a traceback.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import os
+import re
 import signal
 import sys
 import threading
@@ -125,6 +130,56 @@ def declare_settings(node: Any, cls: type[T], where: str = "parameters") -> T:
         raise ScenarioError(f"{where}: {str(ex).replace('parameters.', 'parameter ', 1)}") from None
 
 
+def params_file_error(args: Sequence[str]) -> str | None:
+    """What is wrong with a ``--params-file`` among ``args`` (the ROS arguments), or None.
+
+    Each file must be readable UTF-8 YAML whose top level is a mapping (rcl then checks the node
+    names and ``ros__parameters``); checking it here gives a one-line reason where rcl would print a
+    parse error of its own and raise.
+    """
+    from formation_planner.config import Validator
+
+    v = Validator(ValueError)
+    a = list(args)
+    for i, arg in enumerate(a):
+        if arg != "--params-file":
+            continue
+        if i + 1 >= len(a) or a[i + 1].startswith("-"):
+            return "--params-file needs a file name"
+        try:
+            v.load_yaml(a[i + 1])
+        except ValueError as ex:
+            return f"--params-file: {ex}"
+    return None
+
+
+_RCL_LOCATION = re.compile(r",? at /\S+:\d+")
+
+
+def rcl_error_text(ex: BaseException) -> str:
+    """The first line of an rcl error, without rcl's source locations."""
+    text = (str(ex).splitlines() or [type(ex).__name__])[0]
+    text = _RCL_LOCATION.sub("", text).removeprefix("failed to initialize rcl: ")
+    return text
+
+
+def init_rclpy(prog: str, args: Sequence[str], **kwargs: Any) -> bool:
+    """``rclpy.init(args=args, **kwargs)``; False (after printing ``prog: error: ...``) for a bad
+    ``--params-file`` or ROS arguments rcl cannot parse."""
+    import rclpy
+
+    err = params_file_error(args)
+    if err is not None:
+        print(f"{prog}: error: {err}", file=sys.stderr)
+        return False
+    try:
+        rclpy.init(args=list(args), **kwargs)
+    except RuntimeError as ex:  # rclpy's RCLError: a remap, parameter or params file rcl refuses
+        print(f"{prog}: error: bad ROS arguments: {rcl_error_text(ex)}", file=sys.stderr)
+        return False
+    return True
+
+
 class _Stop:
     def __init__(self) -> None:
         self.event = threading.Event()
@@ -167,7 +222,8 @@ def run_nodes(
     spinner: threading.Thread | None = None
     status = 0
     try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        if not init_rclpy(prog, args, signal_handler_options=SignalHandlerOptions.NO):
+            return 2
         try:
             nodes = list(build())
         except (FormationError, *errors) as ex:  # type: ignore[misc]

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import stat
 import types
 import typing
 from collections.abc import Mapping
@@ -36,6 +37,18 @@ from .exceptions import ScenarioError
 T = TypeVar("T")
 
 _RANGE_KEYS = ("ge", "gt", "le", "lt")
+#: Largest configuration file read, bytes (scenario and settings files are a few kB).
+MAX_CONFIG_BYTES = 4 * 1024 * 1024
+#: Values (mappings, lists, scalars) a configuration file may hold once its YAML aliases are expanded
+#: (a few aliases can make a small file expand to billions), and their deepest nesting.
+MAX_CONFIG_VALUES = 200_000
+MAX_CONFIG_DEPTH = 64
+
+
+def short_repr(v: Any, limit: int = 120) -> str:
+    """``repr(v)`` cut to ``limit`` characters (error messages quote values from the file)."""
+    r = repr(v)
+    return r if len(r) <= limit else r[: limit - 3] + "..."
 
 
 class Validator:
@@ -59,20 +72,78 @@ class Validator:
             If the file cannot be read, is not valid YAML, or its top level is not a mapping.
         """
         p = Path(path)
-        try:
-            text = p.read_text()
-        except OSError as ex:
-            raise self.error(f"cannot read {p}: {ex.strerror or ex}") from None
+        text = self.read_text(p, "YAML")
         try:
             data = yaml.safe_load(text)
         except yaml.YAMLError as ex:
             first = str(ex).splitlines()[0] if str(ex) else type(ex).__name__
             raise self.error(f"{p} is not valid YAML: {first}") from None
+        except RecursionError:
+            raise self.error(f"{p} is not usable YAML: it nests values too deeply") from None
+        except ValueError as ex:  # e.g. an integer of more than 4300 digits
+            first = str(ex).splitlines()[0].split(";")[0] if str(ex) else type(ex).__name__
+            raise self.error(f"{p} is not usable YAML: {first}") from None
         if data is None:
             data = {}
         if not isinstance(data, dict):
             raise self.error(f"{p}: the top level must be a mapping, got {type(data).__name__}")
+        self._check_extent(data, p)
         return data
+
+    def read_text(self, path: str | Path, kind: str = "text") -> str:
+        """The UTF-8 text of the regular file ``path`` (at most :data:`MAX_CONFIG_BYTES`).
+
+        Raises
+        ------
+        error
+            For a missing, unreadable or special file, a directory, a file too large, a binary file
+            (a NUL byte) or text that is not UTF-8, naming the file (and the offset of the bad byte).
+        """
+        p = Path(path)
+        try:
+            st = p.stat()
+            if stat.S_ISDIR(st.st_mode):
+                raise self.error(f"cannot read {p}: it is a directory, not a {kind} file")
+            if not stat.S_ISREG(st.st_mode):
+                raise self.error(f"cannot read {p}: not a regular file")
+            if st.st_size > MAX_CONFIG_BYTES:
+                raise self.error(f"cannot read {p}: {st.st_size} bytes, more than {MAX_CONFIG_BYTES}")
+            with p.open("rb") as f:
+                raw = f.read(MAX_CONFIG_BYTES + 1)
+        except OSError as ex:
+            raise self.error(f"cannot read {p}: {ex.strerror or ex}") from None
+        if len(raw) > MAX_CONFIG_BYTES:
+            raise self.error(f"cannot read {p}: more than {MAX_CONFIG_BYTES} bytes")
+        try:
+            text = raw.decode("utf-8-sig")
+        except UnicodeDecodeError as ex:
+            line = raw[: ex.start].count(b"\n") + 1
+            raise self.error(
+                f"{p} is not UTF-8 {kind} (a binary file?): byte 0x{raw[ex.start]:02x} at offset "
+                f"{ex.start} (line {line})"
+            ) from None
+        if "\x00" in text:
+            at = raw.index(0)
+            raise self.error(f"{p} is a binary file, not {kind}: a NUL byte at offset {at}")
+        return text
+
+    def _check_extent(self, data: Any, p: Path) -> None:
+        """At most :data:`MAX_CONFIG_VALUES` values nested at most :data:`MAX_CONFIG_DEPTH` deep."""
+        stack: list[tuple[Any, int]] = [(data, 1)]
+        count = 0
+        while stack:
+            v, depth = stack.pop()
+            count += 1
+            if count > MAX_CONFIG_VALUES:
+                raise self.error(
+                    f"{p} holds more than {MAX_CONFIG_VALUES} values once its aliases are expanded"
+                )
+            if depth > MAX_CONFIG_DEPTH:
+                raise self.error(f"{p} nests values more than {MAX_CONFIG_DEPTH} levels deep")
+            if isinstance(v, dict):
+                stack.extend((x, depth + 1) for x in v.values())
+            elif isinstance(v, list):
+                stack.extend((x, depth + 1) for x in v)
 
     def check_keys(
         self,
@@ -92,7 +163,7 @@ class Validator:
     def as_mapping(self, value: Any, where: str) -> Mapping[Any, Any]:
         """``value`` if it is a mapping."""
         if not isinstance(value, Mapping):
-            raise self.error(f"{where} must be a mapping, got {value!r}")
+            raise self.error(f"{where} must be a mapping, got {short_repr(value)}")
         return value
 
     def check_range(self, v: float, where: str, rng: Mapping[str, float]) -> None:
@@ -109,10 +180,10 @@ class Validator:
     def as_float(self, value: Any, where: str, **rng: float) -> float:
         """``value`` as a finite float within the optional ``ge``/``gt``/``le``/``lt`` bounds."""
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(f"{where} must be a number, got {value!r}")
+            raise self.error(f"{where} must be a number, got {short_repr(value)}")
         v = float(value)
         if not math.isfinite(v):
-            raise self.error(f"{where} must be finite, got {value!r}")
+            raise self.error(f"{where} must be finite, got {short_repr(value)}")
         self.check_range(v, where, rng)
         return v
 
@@ -124,7 +195,7 @@ class Validator:
             or not math.isfinite(float(value))
             or float(value) != int(value)
         ):
-            raise self.error(f"{where} must be an integer, got {value!r}")
+            raise self.error(f"{where} must be an integer, got {short_repr(value)}")
         v = int(value)
         self.check_range(v, where, rng)
         return v
@@ -132,7 +203,7 @@ class Validator:
     def as_str(self, value: Any, where: str) -> str:
         """``value`` as a non-empty string."""
         if not isinstance(value, str) or not value:
-            raise self.error(f"{where} must be a non-empty string, got {value!r}")
+            raise self.error(f"{where} must be a non-empty string, got {short_repr(value)}")
         return value
 
     def as_vector(self, value: Any, where: str, length: int | tuple[int, ...]) -> tuple[float, ...]:
@@ -140,7 +211,7 @@ class Validator:
         lengths = (length,) if isinstance(length, int) else length
         if not isinstance(value, (list, tuple)) or len(value) not in lengths:
             want = " or ".join(str(n) for n in lengths)
-            raise self.error(f"{where} must be a list of {want} numbers, got {value!r}")
+            raise self.error(f"{where} must be a list of {want} numbers, got {short_repr(value)}")
         return tuple(self.as_float(x, f"{where}[{i}]") for i, x in enumerate(value))
 
     def _convert(self, value: Any, tp: Any, where: str, meta: Mapping[str, Any]) -> Any:
@@ -157,26 +228,28 @@ class Validator:
             return self.as_int(value, where, **rng)
         if tp is bool:
             if not isinstance(value, bool):
-                raise self.error(f"{where} must be true or false, got {value!r}")
+                raise self.error(f"{where} must be true or false, got {short_repr(value)}")
             return value
         if tp is str:
             s = self.as_str(value, where)
             if "choices" in meta and s not in meta["choices"]:
-                raise self.error(f"{where} must be one of {sorted(meta['choices'])}, got {value!r}")
+                raise self.error(f"{where} must be one of {sorted(meta['choices'])}, got {short_repr(value)}")
             return s
         if isinstance(tp, type) and issubclass(tp, Enum):
             try:
                 return tp(value)
             except ValueError:
-                raise self.error(f"{where} must be one of {[m.value for m in tp]}, got {value!r}") from None
+                raise self.error(
+                    f"{where} must be one of {[m.value for m in tp]}, got {short_repr(value)}"
+                ) from None
         if origin is tuple:
             targs = typing.get_args(tp)
             if not isinstance(value, (list, tuple)):
-                raise self.error(f"{where} must be a list, got {value!r}")
+                raise self.error(f"{where} must be a list, got {short_repr(value)}")
             if len(targs) == 2 and targs[1] is Ellipsis:
                 return tuple(self._convert(x, targs[0], f"{where}[{i}]", meta) for i, x in enumerate(value))
             if len(value) != len(targs):
-                raise self.error(f"{where} must be a list of {len(targs)} values, got {value!r}")
+                raise self.error(f"{where} must be a list of {len(targs)} values, got {short_repr(value)}")
             return tuple(
                 self._convert(x, a, f"{where}[{i}]", meta)
                 for i, (x, a) in enumerate(zip(value, targs, strict=True))

@@ -26,3 +26,7 @@ class ProblemDefinitionError(FormationError, ValueError):
 
 class SolverError(FormationError, RuntimeError):
     """A solver failed in a way the planner cannot turn into a safe result."""
+
+
+class OutputError(FormationError):
+    """An output file or directory cannot be created or written (message: the path and the reason)."""

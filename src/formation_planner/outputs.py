@@ -4,6 +4,8 @@ Entry points
 ------------
 :func:`run_view`
     The :class:`~formation_planner.plotting.RunView` of a simulated run.
+:func:`prepare_output_dir`
+    Create an output directory and check that it can be written (before a long run, not after it).
 :func:`write_outputs`
     Write the report and the figures into a directory.
 :func:`summary_text`
@@ -13,9 +15,12 @@ Entry points
 from __future__ import annotations
 
 import json
+import os
+import tempfile
 from pathlib import Path
 from typing import Any
 
+from .exceptions import OutputError
 from .plotting import RunView, animate, plot_trajectories
 from .sim import SimResult
 
@@ -36,20 +41,47 @@ def run_view(res: SimResult) -> RunView:
     )
 
 
+def prepare_output_dir(out: str | Path) -> Path:
+    """Create the directory ``out`` (with its parents) and check that files can be written in it.
+
+    Raises
+    ------
+    OutputError
+        Naming the directory and the reason (a file in the way, no permission, a read-only disk).
+    """
+    d = Path(out)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write-test-", dir=d)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as ex:
+        raise OutputError(f"cannot write into the output directory {d}: {ex.strerror or ex}") from None
+    return d
+
+
 def write_outputs(
     report: dict[str, Any], view: RunView | None, out: str | Path, png: bool = True, gif: bool = True
 ) -> dict[str, Path]:
-    """Write ``report.json`` and (when a view is given) the PNG and GIF into ``out``; return their paths."""
-    d = Path(out)
-    d.mkdir(parents=True, exist_ok=True)
+    """Write ``report.json`` and (when a view is given) the PNG and GIF into ``out``; return their paths.
+
+    Raises
+    ------
+    OutputError
+        When the directory or a file cannot be written.
+    """
+    d = prepare_output_dir(out)
     paths: dict[str, Path] = {}
     p = d / "report.json"
-    p.write_text(json.dumps(report, indent=1))
-    paths["report"] = p
-    if view is not None and png:
-        paths["png"] = plot_trajectories(view, d / "trajectories.png")
-    if view is not None and gif:
-        paths["gif"] = animate(view, d / "animation.gif")
+    try:
+        p.write_text(json.dumps(report, indent=1))
+        paths["report"] = p
+        if view is not None and png:
+            paths["png"] = plot_trajectories(view, d / "trajectories.png")
+        if view is not None and gif:
+            paths["gif"] = animate(view, d / "animation.gif")
+    except OSError as ex:
+        raise OutputError(f"cannot write the outputs into {d}: {ex.strerror or ex}") from None
     return paths
 
 

@@ -32,6 +32,7 @@ from typing import Any
 from ..bench import ABLATION, SEED_FIG14_S, grid_scenario, run_case, run_orca_case, with_deterministic
 from ..compare import METHODS, compare_cases, side_by_side_markdown
 from ..exceptions import FormationError
+from ..outputs import prepare_output_dir
 from ..scenario import Scenario
 from ..settings import PlannerKind
 
@@ -271,6 +272,7 @@ def main(argv: list[str] | None = None) -> int:
     out = Path(args.json)
     cases: list[dict[str, Any]] = []
     try:
+        prepare_output_dir(out.parent)  # before the benchmark, not after it
         if args.reliability:
             return _reliability(args, out)
         methods = _methods(args)
@@ -305,13 +307,16 @@ def main(argv: list[str] | None = None) -> int:
                     if not args.quiet:
                         print(_line(c), flush=True)
     except FormationError as ex:
-        print(f"formation-bench: {ex}", file=sys.stderr)
+        print(f"formation-bench: error: {ex}", file=sys.stderr)
         return 2
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"cases": cases, "comparison": compare_cases(cases)}, indent=1))
-    text = write_table(cases, out.with_suffix(".md"), args.planner)
-    if args.planner == "milp":
-        write_heatmap(cases, out.with_suffix(".png"))
+    try:
+        out.write_text(json.dumps({"cases": cases, "comparison": compare_cases(cases)}, indent=1))
+        text = write_table(cases, out.with_suffix(".md"), args.planner)
+        if args.planner == "milp":
+            write_heatmap(cases, out.with_suffix(".png"))
+    except OSError as ex:
+        print(f"formation-bench: error: cannot write {out}: {ex.strerror or ex}", file=sys.stderr)
+        return 2
     print(text)
     return 0
 

@@ -11,7 +11,7 @@ import dataclasses
 import sys
 
 from ..exceptions import FormationError
-from ..outputs import run_view, summary_text, write_outputs
+from ..outputs import prepare_output_dir, run_view, summary_text, write_outputs
 from ..planner import make_planner
 from ..scenario import Scenario, load_scenario
 from ..settings import PlannerKind
@@ -62,6 +62,7 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         scen = load_scenario(args.scenario)
+        prepare_output_dir(args.out)  # before the run, not after it
         over = {
             k: v
             for k, v in (
@@ -81,7 +82,7 @@ def main(argv: list[str] | None = None) -> int:
         report = report_dict(res)
         write_outputs(report, run_view(res), args.out, png=not args.no_png, gif=not args.no_gif)
     except FormationError as ex:
-        print(f"formation-sim: {ex}", file=sys.stderr)
+        print(f"formation-sim: error: {ex}", file=sys.stderr)
         return 2
     print(summary_text(report))
     print(

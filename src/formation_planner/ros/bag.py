@@ -1,9 +1,11 @@
 """rosbag2 recordings in MCAP storage, with ``rosbags`` (no rclpy needed).
 
-A recording ``run.mcap`` is a rosbag2 directory (what ``ros2 bag record -s mcap -o run.mcap`` makes):
-``run.mcap/metadata.yaml`` plus the MCAP file ``run.mcap/run.mcap.mcap``. ``rosbags.highlevel.AnyReader``
-and ``ros2 bag play`` read it; message definitions are embedded, serialisation is CDR (the bytes
-rclpy sends on the wire, so a recorder writes what it receives unchanged).
+A recording ``bag`` is a rosbag2 directory, laid out as ``ros2 bag record -s mcap -o bag`` makes it:
+``bag/metadata.yaml`` plus the MCAP file ``bag/bag_0.mcap``. ``ros2 bag info bag``, ``ros2 bag play
+bag`` and ``rosbags.highlevel.AnyReader`` read the directory; Foxglove opens the file
+``bag/bag_0.mcap`` (message definitions are embedded). Serialisation is CDR (the bytes rclpy sends on
+the wire, so a recorder writes what it receives unchanged). The readers here also take the path of the
+``.mcap`` file inside a recording.
 
 Entry points
 ------------
@@ -21,6 +23,7 @@ Entry points
 
 from __future__ import annotations
 
+import os
 import shutil
 import threading
 from collections.abc import Iterable, Iterator
@@ -44,31 +47,69 @@ def typestore() -> Any:
 
 
 def prepare_output(path: Path, overwrite: bool) -> None:
-    """Make room for a new recording at ``path`` (rosbags never overwrites)."""
-    if not path.exists():
-        path.parent.mkdir(parents=True, exist_ok=True)
+    """Make room for a new recording at ``path`` (rosbags never overwrites).
+
+    Raises
+    ------
+    BagError
+        When ``path`` exists (and ``overwrite`` is false, or it is not a recording), or its directory
+        cannot be created or written (naming the path and the reason).
+    """
+    try:
+        if not path.exists():
+            path.parent.mkdir(parents=True, exist_ok=True)
+            if not os.access(path.parent, os.W_OK | os.X_OK):
+                raise BagError(f"cannot write a recording into {path.parent}: permission denied")
+            return
+        if not overwrite:
+            raise BagError(f"{path} exists already (remove it, or pass --overwrite)")
+        if path.is_dir() and (path / "metadata.yaml").exists():
+            shutil.rmtree(path)
+        elif path.is_file():
+            path.unlink()
+        else:
+            raise BagError(f"{path} exists and is not a rosbag2 recording: not overwriting it")
+    except OSError as ex:
+        raise BagError(f"cannot create the recording {path}: {ex.strerror or ex}") from None
+
+
+def _rename_storage_file(path: Path) -> None:
+    """``path/<name>.mcap`` (rosbags' name) -> ``path/<name>_0.mcap`` (``ros2 bag record``'s), with the
+    metadata's ``relative_file_paths`` and ``files`` updated to match."""
+    import yaml
+
+    src, dst = path / f"{path.name}.mcap", path / f"{path.name}_0.mcap"
+    meta_path = path / "metadata.yaml"
+    if not src.exists() or not meta_path.exists():
         return
-    if not overwrite:
-        raise BagError(f"{path} exists already (remove it, or pass --overwrite)")
-    if path.is_dir() and (path / "metadata.yaml").exists():
-        shutil.rmtree(path)
-    elif path.is_file():
-        path.unlink()
-    else:
-        raise BagError(f"{path} exists and is not a rosbag2 recording: not overwriting it")
+    meta = yaml.safe_load(meta_path.read_text())
+    info = meta["rosbag2_bagfile_information"]
+    info["relative_file_paths"] = [dst.name if f == src.name else f for f in info["relative_file_paths"]]
+    for f in info.get("files") or []:
+        if f.get("path") == src.name:
+            f["path"] = dst.name
+    tmp = meta_path.with_suffix(".yaml.tmp")
+    tmp.write_text(yaml.safe_dump(meta, sort_keys=False))
+    os.replace(src, dst)
+    os.replace(tmp, meta_path)
 
 
 class BagWriter:
     """A rosbag2 MCAP recording being written (use as a context manager, or call :meth:`close`)."""
 
     def __init__(self, path: str | Path, overwrite: bool = False) -> None:
-        from rosbags.rosbag2 import StoragePlugin, Writer
+        from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 
         self.path = Path(path)
         prepare_output(self.path, overwrite)
         self._store = typestore()
-        self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
-        self._writer.open()
+        try:
+            self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+            self._writer.open()
+        except (OSError, WriterError) as ex:
+            raise BagError(
+                f"cannot create the recording {self.path}: {getattr(ex, 'strerror', None) or ex}"
+            ) from None
         self._connections: dict[tuple[str, str], Any] = {}
         self._lock = threading.Lock()
         self.counts: dict[str, int] = {}
@@ -89,18 +130,39 @@ class BagWriter:
                     raise BagError(f"cannot record {topic}: message type {msgtype} unknown to rosbags")
                 con = self._writer.add_connection(topic, msgtype, typestore=self._store)
                 self._connections[key] = con
-            self._writer.write(con, int(t_ns), bytes(data))
+            try:
+                self._writer.write(con, int(t_ns), bytes(data))
+            except OSError as ex:
+                raise BagError(f"cannot write to {self.path}: {ex.strerror or ex}") from None
             self.counts[topic] = self.counts.get(topic, 0) + 1
 
     def write_message(self, topic: str, msgtype: str, t_ns: int, msg: Any) -> None:
         """Serialise a rosbags message object (e.g. from :func:`read_messages`) and write it."""
         self.write(topic, msgtype, t_ns, self._store.serialize_cdr(msg, msgtype))
 
+    @property
+    def storage_file(self) -> Path:
+        """The MCAP file of the recording once closed (``<path>/<name>_0.mcap``)."""
+        return self.path / f"{self.path.name}_0.mcap"
+
     def close(self) -> None:
+        """Write the metadata and name the MCAP file as ``ros2 bag record`` does (``<name>_0.mcap``).
+
+        Raises
+        ------
+        BagError
+            When the recording cannot be completed (disk full...).
+        """
         with self._lock:
             if not self.closed:
                 self.closed = True
-                self._writer.close()
+                try:
+                    self._writer.close()
+                    _rename_storage_file(self.path)
+                except OSError as ex:
+                    raise BagError(
+                        f"cannot complete the recording {self.path}: {ex.strerror or ex}"
+                    ) from None
 
     def __enter__(self) -> BagWriter:
         return self
@@ -114,6 +176,8 @@ def _reader(path: Path) -> Any:
 
     if not path.exists():
         raise BagError(f"no recording at {path}")
+    if path.is_file() and path.suffix == ".mcap" and (path.parent / "metadata.yaml").is_file():
+        path = path.parent  # the MCAP file inside a rosbag2 directory: read the directory
     return AnyReader([path], default_typestore=typestore())
 
 

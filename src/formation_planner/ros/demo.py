@@ -15,7 +15,8 @@ What it does:
    ``--camera synthetic`` also ``overhead-tracker`` on its synthetic camera, and the simulator then
    publishes only ``/<id>/ground_truth``: poses reach the planner through rendered frames only;
 2. records the stack's topics in-process (:class:`formation_planner.ros.record.Recorder`) to
-   ``DIR/run.mcap`` (a rosbag2 MCAP recording);
+   ``DIR/bag/`` (a rosbag2 directory: ``metadata.yaml`` and the MCAP file ``bag_0.mcap``, which
+   Foxglove opens; ``ros2 bag info DIR/bag``);
 3. waits until the planner has every robot's pose and every driver reports, then sends the scenario's
    goal formation on ``/formation/goal`` (explicit slots, the scenario's leader) and waits for it to be
    accepted;
@@ -24,6 +25,11 @@ What it does:
    command zero; SIGKILL after 5 s) and closes the recording;
 5. writes ``DIR/report.json`` (the format of ``formation-sim``, trajectories resampled from the
    recorded ``/<id>/pose`` messages), ``DIR/trajectories.png`` and ``DIR/animation.gif``.
+
+Wall time: one figure, ``wall_s`` in ``report.json`` (``summary.wall_s`` and ``ros.wall_s``) and in
+the printed summary: seconds from the start of ``formation-demo`` until every process it started has
+stopped and the recording is closed (start-up, the run itself, the settling second, the shutdown);
+writing the report and the figures afterwards is not included.
 
 DDS isolation: the simulated robots use the same topic names as real ones, so the run takes its own
 ``ROS_DOMAIN_ID`` (derived from the process id, never the shell's, which may be a lab's; ``--domain-id``
@@ -193,7 +199,7 @@ def ros_environment(domain_id: int | None) -> dict[str, str]:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
     p.add_argument("--scenario", required=True, help="scenario YAML (config/scenarios/*.yaml)")
-    p.add_argument("--out", required=True, help="output directory (run.mcap, report.json, figures, logs/)")
+    p.add_argument("--out", required=True, help="output directory (bag/, report.json, figures, logs/)")
     p.add_argument(
         "--planner", choices=["scenario", "milp", "ccilq"], default="scenario", help="planner kind"
     )
@@ -242,6 +248,7 @@ def main(argv: list[str] | None = None) -> int:
     from ..exceptions import FormationError
     from ..planner import plan_duration_hint
     from ..scenario import load_scenario
+    from .bag import BagError
 
     try:
         scen_path = Path(args.scenario).resolve()
@@ -251,7 +258,19 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out = Path(args.out)
     log_dir = out / "logs"
-    log_dir.mkdir(parents=True, exist_ok=True)
+    bag_path = out / "bag"
+    try:
+        from ..outputs import prepare_output_dir
+        from .bag import prepare_output
+
+        prepare_output_dir(log_dir)
+        prepare_output(bag_path, overwrite=True)  # the previous run's recording goes
+        old_bag = out / "run.mcap"  # where earlier versions recorded: replaced by bag/
+        if (old_bag / "metadata.yaml").is_file():
+            prepare_output(old_bag, overwrite=True)
+    except (FormationError, BagError) as ex:
+        print(f"{PROG}: error: {ex}", file=sys.stderr)
+        return 2
     env = ros_environment(args.domain_id)
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
     time_limit = args.time_limit if args.time_limit is not None else plan_duration_hint(scen)
@@ -318,7 +337,6 @@ def main(argv: list[str] | None = None) -> int:
         )  # fmt: skip
     outcome = "not started"
     status = 3
-    bag_path = out / "run.mcap"
     exit_codes: dict[str, int | None] = {}
     try:
         outcome = _run(args, scen, ids, launcher, bag_path, time_limit, stop, wall0)
@@ -326,23 +344,26 @@ def main(argv: list[str] | None = None) -> int:
         exit_codes = launcher.stop_all()
         for s, h in old.items():
             signal.signal(s, h)
+    wall_s = time.monotonic() - wall0  # the one wall-time figure (module docstring)
     if outcome in ("bad_start", "no_goal"):
         print(f"{PROG}: the stack did not come up; see {log_dir}/", file=sys.stderr)
         for name, code in exit_codes.items():
             print(f"  {name}: exit {code}", file=sys.stderr)
         return 3
     try:
-        report = _write_report(args, scen, bag_path, out, time.monotonic() - wall0, exit_codes, outcome)
-    except (ValueError, OSError) as ex:
+        report = _write_report(args, scen, bag_path, out, wall_s, exit_codes, outcome)
+    except (ValueError, OSError, FormationError) as ex:
         print(f"{PROG}: error: cannot build the report from {bag_path}: {ex}", file=sys.stderr)
         return 1
     from ..outputs import summary_text
 
     print(summary_text(report))
-    wrote = ["run.mcap", "report.json"] + ([] if args.no_png else ["trajectories.png"])
+    wrote = ["report.json"] + ([] if args.no_png else ["trajectories.png"])
     wrote += [] if args.no_gif else ["animation.gif"]
     files = ", ".join(str(out / w) for w in wrote)
-    print(f"  outcome {outcome}; wall {time.monotonic() - wall0:.1f} s; wrote {files}")
+    print(f"  outcome {outcome}; wall time {wall_s:.1f} s (start to every process stopped: wall_s)")
+    print(f"  wrote {files}")
+    print(f"  recording: {bag_path}/ (rosbag2; MCAP file {bag_path / 'bag_0.mcap'} opens in Foxglove)")
     if stop["signal"]:
         return 130
     s = report["summary"]

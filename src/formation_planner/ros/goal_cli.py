@@ -182,7 +182,10 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
 
-    rclpy.init(args=[PROG, *ros_args])
+    from formation_msgs_py.runtime import init_rclpy
+
+    if not init_rclpy(PROG, [PROG, *ros_args]):
+        return 2
     node = Node(names.GOAL_NODE)
     executor = SingleThreadedExecutor()
     executor.add_node(node)

@@ -2,10 +2,10 @@
 
 Usage::
 
-    formation-record --out run.mcap                                   # the stack's topics, seed_4 robots
-    formation-record --out run.mcap --scenario config/scenarios/seed_4.yaml --duration 30
-    formation-record --out poses.mcap --topics /jetbot1/pose /jetbot2/pose
-    formation-record --out run.mcap --robots jetbot1 jetbot2 --ros-args -r __ns:=/lab
+    formation-record --out bag                                   # the stack's topics, seed_4 robots
+    formation-record --out bag --scenario config/scenarios/seed_4.yaml --duration 30
+    formation-record --out poses --topics /jetbot1/pose /jetbot2/pose
+    formation-record --out bag --robots jetbot1 jetbot2 --ros-args -r __ns:=/lab
 
 Default topics: for every robot ``pose``, ``plan``, ``cmd_vel``, ``ground_truth``, ``driver_status``;
 and ``/formation/goal``, ``/formation/status``, ``/formation/markers``. A topic is subscribed once a
@@ -13,8 +13,10 @@ publisher offers it (its type and QoS are taken from the publisher, like ``ros2 
 reliable only if every publisher is, transient local if every publisher is); messages are written as
 received (raw CDR, no deserialisation), stamped with their arrival time. Stops ``--duration`` seconds
 after the first message, or on SIGINT/SIGTERM, and then writes the bag's metadata (a recorder killed
-with SIGKILL leaves an unreadable bag). The recording is a rosbag2 directory (see
-:mod:`formation_planner.ros.bag`).
+with SIGKILL leaves an unreadable bag). The recording is a rosbag2 directory: ``--out bag`` writes
+``bag/metadata.yaml`` and ``bag/bag_0.mcap`` (see :mod:`formation_planner.ros.bag`). An output that
+cannot be created, or a disk that fills up, ends the recording with ``formation-record: error: ...``
+(exit 2).
 
 Entry points: :class:`Recorder` (used by ``formation-demo`` too), :func:`main`.
 """
@@ -73,6 +75,7 @@ class Recorder:
         self._subs: dict[str, Any] = {}
         self._pending = {t: None for t, tp in topics.items() if tp is None}
         self.errors: list[str] = []
+        self.failed: str | None = None  # why the recording stopped (the writer failed), or None
         self.first_message: float | None = None  # monotonic time of the first message recorded
         for t, tp in topics.items():
             if tp is not None:
@@ -142,7 +145,12 @@ class Recorder:
     def _on_message(self, topic: str, msgtype: str, data: bytes) -> None:
         if self.first_message is None:
             self.first_message = time.monotonic()
-        self.writer.write(topic, msgtype, int(self.node.get_clock().now().nanoseconds), data)
+        if self.failed is not None:
+            return
+        try:
+            self.writer.write(topic, msgtype, int(self.node.get_clock().now().nanoseconds), data)
+        except BagError as ex:
+            self.failed = str(ex)
 
 
 class RecordNode(Node):
@@ -163,21 +171,33 @@ class RecordNode(Node):
 
     @property
     def done(self) -> bool:
-        """True ``duration`` s after the first message (``run_nodes`` then stops)."""
+        """True ``duration`` s after the first message, or once writing failed (``run_nodes`` then
+        stops)."""
+        if self.recorder.failed is not None:
+            return True
         first = self.recorder.first_message
         return self.duration is not None and first is not None and time.monotonic() - first >= self.duration
 
+    def close_writer(self) -> None:
+        """Complete the recording (a failure is kept in ``recorder.failed``)."""
+        try:
+            self.writer.close()
+        except BagError as ex:
+            self.recorder.failed = self.recorder.failed or str(ex)
+
     def on_shutdown(self) -> None:
-        self.writer.close()
+        self.close_writer()
 
     def destroy_node(self) -> None:
-        self.writer.close()
+        self.close_writer()
         super().destroy_node()
 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
-    p.add_argument("--out", required=True, help="recording to write (a rosbag2 directory, e.g. run.mcap)")
+    p.add_argument(
+        "--out", required=True, help="recording to write: a rosbag2 directory (bag -> bag/bag_0.mcap)"
+    )
     p.add_argument("--topics", nargs="+", help="topics to record (default: the stack's topics)")
     p.add_argument("--robots", nargs="+", help="robot ids for the default topics")
     p.add_argument("--scenario", help="take the robot ids from this scenario file (default: seed_4)")
@@ -218,11 +238,17 @@ def main(argv: list[str] | None = None) -> int:
     status = run_nodes(PROG, build, [PROG, *ros_args], errors=(BagError,))
     if holder:
         rn = holder[0]
-        rn.writer.close()
+        rn.close_writer()
         for e in rn.recorder.errors:
             print(f"{PROG}: {e}", file=sys.stderr)
+        if rn.recorder.failed is not None:
+            print(f"{PROG}: error: {rn.recorder.failed}", file=sys.stderr)
+            status = 2
         counts = rn.writer.counts
-        print(f"{PROG}: wrote {sum(counts.values())} messages on {len(counts)} topics to {args.out}")
+        print(
+            f"{PROG}: wrote {sum(counts.values())} messages on {len(counts)} topics to {args.out} "
+            f"(rosbag2 directory; MCAP file {rn.writer.storage_file})"
+        )
         for t in sorted(counts):
             print(f"  {t}: {counts[t]}")
         if rn.recorder.waiting:

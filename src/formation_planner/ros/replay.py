@@ -88,7 +88,13 @@ def replay(
         return 0
     for topic, msgtype, _, _ in messages:
         if (topic, msgtype) not in pubs:
-            classes[msgtype] = message_class(msgtype)
+            try:
+                classes[msgtype] = message_class(msgtype)
+            except (ImportError, AttributeError, ValueError):
+                raise BagError(
+                    f"{path}: topic {topic} has message type {msgtype!r}, which no installed Python "
+                    "message package provides (replay the other topics with --topics)"
+                ) from None
             pubs[(topic, msgtype)] = node.create_publisher(classes[msgtype], topic, _publisher_qos(topic))
     if wait_subscribers > 0:
         end = time.monotonic() + wait_subscribers
@@ -101,6 +107,7 @@ def replay(
     if delay > 0:
         time.sleep(delay)
     t_first = messages[0][2]
+    skipped: dict[str, int] = {}
     start_wall = time.monotonic()
     offset_ns = int(node.get_clock().now().nanoseconds) - t_first
     n = 0
@@ -113,12 +120,18 @@ def replay(
             time.sleep(wait)
         pub = pubs[(topic, msgtype)]
         if restamp:
-            msg = deserialize_message(raw, classes[msgtype])
+            try:
+                msg = deserialize_message(raw, classes[msgtype])
+            except RuntimeError:  # rclpy's RMWError: bytes that are not a valid message of the type
+                skipped[topic] = skipped.get(topic, 0) + 1
+                continue
             shift_stamps(msg, offset_ns)
             pub.publish(msg)
         else:
             pub.publish(raw)
         n += 1
+    if skipped:
+        node.get_logger().warning(f"skipped messages that cannot be deserialised: {skipped}")
     return n
 
 
@@ -151,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.node import Node
     from rclpy.signals import SignalHandlerOptions
 
-    from formation_msgs_py.runtime import split_own_args
+    from formation_msgs_py.runtime import init_rclpy, split_own_args
 
     own, ros_args = split_own_args(list(sys.argv[1:] if argv is None else argv))
     args = build_parser().parse_args(own)
@@ -171,7 +184,8 @@ def main(argv: list[str] | None = None) -> int:
 
     for s in (signal.SIGINT, signal.SIGTERM):
         signal.signal(s, on_signal)
-    rclpy.init(args=[PROG, *ros_args], signal_handler_options=SignalHandlerOptions.NO)
+    if not init_rclpy(PROG, [PROG, *ros_args], signal_handler_options=SignalHandlerOptions.NO):
+        return 2
     node = Node(names.REPLAY_NODE)
     try:
         n = replay(
