@@ -2,10 +2,14 @@
 
 Entry points
 ------------
-:func:`plot_trajectories`
-    Arena, obstacles with their inflated margins, paths coloured by time, start and goal formations.
-:func:`animate`
-    Robots (discs with headings), trails and current plans over time, written as a GIF.
+:func:`plot_trajectories` (:func:`trajectory_figure` builds the figure)
+    Arena, obstacles with their inflated margins, paths coloured by time, start and goal formations;
+    a legend names every robot (colour, leader) and the symbols.
+:func:`animate` (:func:`animation_frames` chooses the frame times)
+    Robots (discs with headings and their ids), trails and current plans over time, written as a GIF
+    with a legend. The GIF plays in real time (10 frames per second of the run) unless the run is
+    longer than ``max_frames`` frames allow; it then plays at a whole-number speed-up (2x, 3x, ...),
+    and the speed is printed in its top-right corner either way ("real time" or "2x real time").
 
 Both take plain arrays (times, states, obstacles) so that the simulator and the ROS demo (poses from a
 recorded bag) share them. Matplotlib runs with the Agg backend; nothing opens a window.
@@ -13,7 +17,8 @@ recorded bag) share them. Matplotlib runs with the Agg backend; nothing opens a 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -22,10 +27,12 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.artist import Artist
 from matplotlib.collections import LineCollection
-from matplotlib.patches import Circle, Polygon, Rectangle
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Circle, Patch, Polygon, Rectangle
+from matplotlib.text import Annotation, Text
 from numpy.typing import NDArray
 
 from .geometry import ConvexPolygon
@@ -81,6 +88,45 @@ def _draw_world(ax: plt.Axes, v: RunView) -> None:
     ax.set_ylabel("y [m]")
 
 
+def _leader_index(v: RunView) -> int | None:
+    return list(v.ids).index(v.leader) if v.leader is not None and v.leader in v.ids else None
+
+
+def robot_labels(v: RunView) -> list[str]:
+    """Each robot's label: its id, with ``(leader)`` for the formation leader."""
+    li = _leader_index(v)
+    return [rid + (" (leader)" if r == li else "") for r, rid in enumerate(v.ids)]
+
+
+def _legend_handles(v: RunView, extra: Sequence[Artist]) -> list[Artist]:
+    """One entry per robot (its colour and id, the leader marked), the obstacle margin, ``extra``."""
+    cols = _colors(len(v.ids))
+    robots: list[Artist] = [
+        Line2D([], [], ls="none", marker="o", ms=8, mfc=cols[r], mec="black", label=label)
+        for r, label in enumerate(robot_labels(v))
+    ]
+    margin = Patch(fill=False, ls="--", ec="0.45", label="obstacle + robot radius")
+    return [*robots, margin, *extra]
+
+
+def _add_legend(fig: Figure, handles: Sequence[Artist], fontsize: float) -> None:
+    """The legend below the axes, as many columns as fit (never over the arena)."""
+    ncol = min(len(handles), 4)
+    fig.legend(handles=handles, loc="outside lower center", ncol=ncol, fontsize=fontsize, frameon=False)
+
+
+def _label_offset(v: RunView, x: float, y: float) -> tuple[tuple[float, float], str, str]:
+    """Offset (points) and alignment of a label at ``(x, y)`` so that it points into the arena."""
+    a = v.arena
+    right = x > 0.5 * (a.x_min + a.x_max)
+    top = y > 0.5 * (a.y_min + a.y_max)
+    return (
+        (-7.0 if right else 7.0, -7.0 if top else 7.0),
+        ("right" if right else "left"),
+        ("top" if top else "bottom"),
+    )
+
+
 def _formation_links(ax: plt.Axes, pts: FloatArray, leader_idx: int | None, **kw: object) -> None:
     if leader_idx is None or len(pts) < 2:
         return
@@ -89,15 +135,18 @@ def _formation_links(ax: plt.Axes, pts: FloatArray, leader_idx: int | None, **kw
             ax.plot([pts[leader_idx, 0], pts[i, 0]], [pts[leader_idx, 1], pts[i, 1]], **kw)  # type: ignore[arg-type]
 
 
-def draw_run(ax: plt.Axes, v: RunView) -> LineCollection | None:
-    """Draw a run into ``ax``: world, paths coloured by time, start and goal formations."""
+def draw_run(ax: plt.Axes, v: RunView) -> tuple[LineCollection | None, list[Annotation]]:
+    """Draw a run into ``ax``: world, paths coloured by time, start and goal formations; returns the
+    last path (for a colour bar) and the robots' labels at their starts."""
     _draw_world(ax, v)
     cols = _colors(len(v.ids))
     t = v.times
     norm = plt.Normalize(float(t[0]), float(t[-1]) if t[-1] > t[0] else float(t[0]) + 1.0)
     lc_last = None
-    li = list(v.ids).index(v.leader) if v.leader is not None and v.leader in v.ids else None
-    for r, rid in enumerate(v.ids):
+    li = _leader_index(v)
+    labels = robot_labels(v)
+    texts: list[Annotation] = []
+    for r, _rid in enumerate(v.ids):
         xy = v.states[r, :, :2]
         seg = np.stack([xy[:-1], xy[1:]], axis=1)
         lc = LineCollection(list(seg), cmap="viridis", norm=norm, lw=2.2)
@@ -111,30 +160,60 @@ def draw_run(ax: plt.Axes, v: RunView) -> LineCollection | None:
         g = (float(v.goals[r][0]), float(v.goals[r][1]))
         ax.add_patch(Circle(g, float(v.radii[r]), fill=False, ec=cols[r], lw=1.5, ls="--"))
         ax.plot(*g, marker="x", color=cols[r], ms=6)
-        ax.annotate(
-            rid + (" (leader)" if r == li else ""),
+        offset, ha, va = _label_offset(v, float(xy[0, 0]), float(xy[0, 1]))
+        ann = ax.annotate(
+            labels[r],
             (float(xy[0, 0]), float(xy[0, 1])),
-            xytext=(6, 6),
+            xytext=offset,
             textcoords="offset points",
+            ha=ha,
+            va=va,
             fontsize=8,
             color=cols[r],
+            annotation_clip=False,
         )
+        texts.append(ann)
     _formation_links(ax, v.states[:, 0, :2], li, color="black", lw=0.8, ls=":")
     _formation_links(ax, v.goals, li, color="black", lw=0.8, ls=":")
-    return lc_last
+    return lc_last, texts
+
+
+def _label_sizes_m(fig: Figure, ax: plt.Axes, texts: Sequence[Text]) -> list[tuple[float, float]]:
+    """(width, height) of each text in metres (the axes keep an equal aspect); draws the figure."""
+    fig.canvas.draw()
+    inv = ax.transData.inverted()
+    m_per_px = abs(float(inv.transform((1.0, 0.0))[0] - inv.transform((0.0, 0.0))[0]))
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]  # Agg canvas
+    boxes = [t.get_window_extent(renderer) for t in texts]
+    return [(b.width * m_per_px, b.height * m_per_px) for b in boxes]
+
+
+def trajectory_figure(v: RunView) -> Figure:
+    """The trajectory figure of ``v`` (the caller closes it: ``plt.close(fig)``)."""
+    fig, ax = plt.subplots(figsize=(11, 5.8), dpi=110, layout="constrained")
+    lc_last, texts = draw_run(ax, v)
+    if lc_last is not None:
+        cb = fig.colorbar(lc_last, ax=ax, fraction=0.025, pad=0.01)
+        cb.set_label("time [s] (path colour)")
+    ax.set_title(v.title, fontsize=10)
+    start = Line2D([], [], ls="none", marker="o", ms=8, mfc="0.6", mec="black", label="start (filled)")
+    goal = Line2D([], [], ls="none", marker="x", ms=6, color="0.25", label="goal (x in a dashed circle)")
+    links = Line2D([], [], color="black", lw=0.8, ls=":", label="leader to followers (start, goal)")
+    _add_legend(fig, _legend_handles(v, [start, goal, links]), 8.5)
+    # the start labels beside their robots, clear of each other and of the arena's edge
+    sizes = _label_sizes_m(fig, ax, texts)
+    fig.set_layout_engine("none")
+    for t, (cx, cy) in zip(texts, place_labels(v.states[:, 0, :2], v.radii, sizes, v.arena), strict=True):
+        t.anncoords = "data"
+        t.xyann = (cx, cy)
+        t.set_horizontalalignment("center")
+        t.set_verticalalignment("center")
+    return fig
 
 
 def plot_trajectories(v: RunView, path: str | Path) -> Path:
     """Write the trajectory figure to ``path`` (PNG) and return the path."""
-    fig, ax = plt.subplots(figsize=(11, 5.2), dpi=110)
-    lc_last = draw_run(ax, v)
-    if lc_last is not None:
-        cb = fig.colorbar(lc_last, ax=ax, fraction=0.025, pad=0.01)
-        cb.set_label("time [s]")
-    ax.set_title(
-        v.title + "   (filled: start, dashed: goal, dashed outline: obstacle + robot radius)", fontsize=9
-    )
-    fig.tight_layout()
+    fig = trajectory_figure(v)
     p = Path(path)
     fig.savefig(p)
     plt.close(fig)
@@ -158,13 +237,83 @@ def plot_panels(views: Sequence[RunView], path: str | Path, ncols: int = 2) -> P
     return p
 
 
-def animate(v: RunView, path: str | Path, fps: int = 10, max_frames: int = 150, dpi: int = 70) -> Path:
-    """Write an animated GIF of the run to ``path`` and return the path."""
+def animation_frames(
+    t_start: float, t_end: float, fps: int = 10, max_frames: int = 300
+) -> tuple[FloatArray, int]:
+    """Frame times of an animation of ``[t_start, t_end]`` (s) played at ``fps``, and its speed-up.
+
+    The speed-up is the smallest whole number ``k`` for which ``(t_end - t_start) * fps / k + 1``
+    frames fit in ``max_frames`` (1: real time); frames are ``k / fps`` s of the run apart, so the
+    GIF shows ``k`` s of the run per second exactly, plus a last frame at ``t_end``.
+    """
+    if fps <= 0 or max_frames < 2:
+        raise ValueError(f"fps must be > 0 and max_frames >= 2, got {fps}, {max_frames}")
+    span = max(0.0, float(t_end) - float(t_start))
+    speed = max(1, math.ceil(span * fps / (max_frames - 1) - 1e-9))
+    step = speed / fps
+    n = math.floor(span / step + 1e-9) + 1
+    times = t_start + step * np.arange(n, dtype=float)
+    if t_end - times[-1] > 1e-6 * max(1.0, step):
+        times = np.append(times, t_end)
+    return np.asarray(times, dtype=float), speed
+
+
+def place_labels(
+    centres: FloatArray, radii: FloatArray, sizes: Sequence[tuple[float, float]], arena: Arena
+) -> list[tuple[float, float]]:
+    """Centres (m) for the robots' id labels, each beside its robot and clear of the others.
+
+    Greedy, robot by robot: of the positions right, left, above and below the robot's disc, the one
+    whose box overlaps the least with the labels already placed, with every disc and with the outside
+    of the arena. ``sizes`` are the labels' (width, height) in metres.
+    """
+    placed: list[tuple[float, float, float, float]] = []  # x0, y0, x1, y1
+
+    def overlap(b: tuple[float, float, float, float], c: tuple[float, float, float, float]) -> float:
+        return max(0.0, min(b[2], c[2]) - max(b[0], c[0])) * max(0.0, min(b[3], c[3]) - max(b[1], c[1]))
+
+    discs = [
+        (float(x) - float(rr), float(y) - float(rr), float(x) + float(rr), float(y) + float(rr))
+        for (x, y), rr in zip(centres, radii, strict=True)
+    ]
+    out: list[tuple[float, float]] = []
+    for r, ((x, y), (w, h)) in enumerate(zip(centres, sizes, strict=True)):
+        gap = float(radii[r]) * 1.25
+        cands = [
+            (x + gap + w / 2, y),
+            (x - gap - w / 2, y),
+            (x, y + gap + h / 2),
+            (x, y - gap - h / 2),
+        ]
+        best: tuple[float, float] | None = None
+        best_cost = math.inf
+        for cx, cy in cands:
+            box = (cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2)
+            inside = max(0.0, min(box[2], arena.x_max) - max(box[0], arena.x_min)) * max(
+                0.0, min(box[3], arena.y_max) - max(box[1], arena.y_min)
+            )
+            cost = w * h - inside  # outside the arena
+            cost += sum(overlap(box, b) for b in placed) + sum(overlap(box, d) for d in discs)
+            if cost < best_cost - 1e-12:
+                best, best_cost = (float(cx), float(cy)), cost
+        assert best is not None
+        out.append(best)
+        placed.append((best[0] - w / 2, best[1] - h / 2, best[0] + w / 2, best[1] + h / 2))
+    return out
+
+
+def speed_label(speed: int) -> str:
+    """The corner label of an animation played at ``speed`` times real time."""
+    return "real time" if speed == 1 else f"{speed}x real time"
+
+
+def animation_figure(
+    v: RunView, frame_times: FloatArray, speed: int, dpi: int = 70
+) -> tuple[Figure, Callable[[int], list[Artist]]]:
+    """The animation's figure and its ``draw(frame)`` function (the caller closes the figure)."""
     t = v.times
-    n = max(2, min(max_frames, int((t[-1] - t[0]) * fps) + 1))
-    frame_times = np.linspace(float(t[0]), float(t[-1]), n)
     idx = np.clip(np.searchsorted(t, frame_times), 0, len(t) - 1)
-    fig, ax = plt.subplots(figsize=(9, 4.3), dpi=dpi)
+    fig, ax = plt.subplots(figsize=(9, 5.0), dpi=dpi, layout="constrained")
     _draw_world(ax, v)
     cols = _colors(len(v.ids))
     bodies = [Circle((0.0, 0.0), float(v.radii[r]), fc=cols[r], ec="black") for r in range(len(v.ids))]
@@ -173,9 +322,32 @@ def animate(v: RunView, path: str | Path, fps: int = 10, max_frames: int = 150, 
     heads = [ax.plot([], [], color="black", lw=1.5)[0] for _ in v.ids]
     trails = [ax.plot([], [], color=cols[r], lw=1.2)[0] for r in range(len(v.ids))]
     plan_lines = [ax.plot([], [], color=cols[r], lw=1.0, ls="--", alpha=0.8)[0] for r in range(len(v.ids))]
+    ids = [
+        ax.text(0.0, 0.0, rid, fontsize=8, color=cols[r], fontweight="bold", clip_on=True)
+        for r, rid in enumerate(v.ids)
+    ]
     for r in range(len(v.ids)):
         ax.plot(*v.goals[r], marker="x", color=cols[r], ms=6)
-    title = ax.set_title("")
+    title = ax.set_title("", fontsize=10)
+    ax.text(
+        1.0,
+        1.015,
+        speed_label(speed),
+        transform=ax.transAxes,
+        ha="right",
+        va="bottom",
+        fontsize=9,
+        bbox={"boxstyle": "round", "fc": "white", "ec": "0.5"},
+    )
+    goal = Line2D([], [], ls="none", marker="x", ms=6, color="0.25", label="goal")
+    trail = Line2D([], [], color="0.3", lw=1.2, label="path so far")
+    plan = Line2D([], [], color="0.3", lw=1.0, ls="--", label="current plan")
+    _add_legend(fig, _legend_handles(v, [goal, trail, plan]), 8.0)
+    moving: list[Artist] = [*bodies, *heads, *trails, *plan_lines, *ids, title]
+    for a in moving:
+        a.set_animated(True)  # drawn per frame over the static background (blitting)
+    sizes = _label_sizes_m(fig, ax, ids)  # lays the figure out once: every frame keeps that layout
+    fig.set_layout_engine("none")
     plan_t = np.array([p[0] for p in v.plans]) if v.plans else np.zeros(0)
 
     def draw(f: int) -> list[Artist]:
@@ -186,17 +358,47 @@ def animate(v: RunView, path: str | Path, fps: int = 10, max_frames: int = 150, 
             L = 1.6 * float(v.radii[r])
             heads[r].set_data([x, x + L * np.cos(th)], [y, y + L * np.sin(th)])
             trails[r].set_data(v.states[r, : k + 1, 0], v.states[r, : k + 1, 1])
+        for r, (cx, cy) in enumerate(place_labels(v.states[:, k, :2], v.radii, sizes, v.arena)):
+            ids[r].set_position((cx, cy))
+            ids[r].set_horizontalalignment("center")
+            ids[r].set_verticalalignment("center")
         if len(plan_t):
             j = int(np.searchsorted(plan_t, frame_times[f], side="right") - 1)
             if j >= 0:
                 P = v.plans[j][1]
                 for r in range(min(len(v.ids), P.shape[0])):
                     plan_lines[r].set_data(P[r, :, 0], P[r, :, 1])
-        title.set_text(f"{v.title}   t = {frame_times[f]:5.1f} s")
-        return [*bodies, *heads, *trails, *plan_lines, title]
+        title.set_text(f"{v.title}   t = {frame_times[f] - frame_times[0]:5.1f} s")
+        return moving
 
-    anim = FuncAnimation(fig, draw, frames=n, interval=1000 / fps, blit=False)
+    return fig, draw
+
+
+def animate(v: RunView, path: str | Path, fps: int = 10, max_frames: int = 300, dpi: int = 70) -> Path:
+    """Write an animated GIF of the run to ``path`` and return the path.
+
+    Real time at ``fps`` frames per second when the run fits in ``max_frames`` frames, else a
+    whole-number speed-up (:func:`animation_frames`); the speed is printed in the top-right corner.
+    """
+    from PIL import Image
+
+    frame_times, speed = animation_frames(float(v.times[0]), float(v.times[-1]), fps, max_frames)
+    fig, draw = animation_figure(v, frame_times, speed, dpi)
+    canvas = fig.canvas
+    background = canvas.copy_from_bbox(fig.bbox)  # type: ignore[attr-defined]  # Agg canvas
+    frames = []
+    try:
+        for f in range(len(frame_times)):
+            canvas.restore_region(background)  # type: ignore[attr-defined]
+            for a in draw(f):
+                fig.draw_artist(a)
+            w, h = canvas.get_width_height()
+            rgba = Image.frombuffer("RGBA", (w, h), bytes(canvas.buffer_rgba()), "raw", "RGBA", 0, 1)  # type: ignore[attr-defined]
+            frames.append(rgba.convert("RGB").quantize(colors=255, method=Image.Quantize.MEDIANCUT))
+    finally:
+        plt.close(fig)
     p = Path(path)
-    anim.save(str(p), writer=PillowWriter(fps=fps))
-    plt.close(fig)
+    frames[0].save(
+        p, save_all=True, append_images=frames[1:], duration=round(1000 / fps), loop=0, optimize=False
+    )
     return p

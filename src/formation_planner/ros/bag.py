@@ -57,6 +57,9 @@ def prepare_output(path: Path, overwrite: bool) -> None:
     """
     try:
         if not path.exists():
+            blocker = next((a for a in path.parents if a.exists() and not a.is_dir()), None)
+            if blocker is not None:
+                raise BagError(f"cannot create the recording {path}: {blocker} is a file, not a directory")
             path.parent.mkdir(parents=True, exist_ok=True)
             if not os.access(path.parent, os.W_OK | os.X_OK):
                 raise BagError(f"cannot write a recording into {path.parent}: permission denied")
