@@ -1,11 +1,18 @@
 """rosbag2 recordings in MCAP storage, with ``rosbags`` (no rclpy needed).
 
-A recording ``bag`` is a rosbag2 directory, laid out as ``ros2 bag record -s mcap -o bag`` makes it:
-``bag/metadata.yaml`` plus the MCAP file ``bag/bag_0.mcap``. ``ros2 bag info bag``, ``ros2 bag play
-bag`` and ``rosbags.highlevel.AnyReader`` read the directory; Foxglove opens the file
-``bag/bag_0.mcap`` (message definitions are embedded). Serialisation is CDR (the bytes rclpy sends on
-the wire, so a recorder writes what it receives unchanged). The readers here also take the path of the
-``.mcap`` file inside a recording.
+Two layouts, chosen by the name given to :class:`BagWriter`:
+
+``run.mcap`` (a name ending in ``.mcap``)
+    One MCAP file: Foxglove opens it, ``ros2 bag info run.mcap`` and ``ros2 bag play run.mcap`` read
+    it, and so does ``rosbags.highlevel.AnyReader`` (message definitions and per-topic counts are in
+    the file). ``formation-demo`` records this way.
+``bag`` (any other name)
+    A rosbag2 directory as ``ros2 bag record -s mcap -o bag`` makes it: ``bag/metadata.yaml`` plus
+    the MCAP file ``bag/bag_0.mcap`` (which Foxglove opens); ``ros2 bag info bag`` reads the directory.
+
+Serialisation is CDR (the bytes rclpy sends on the wire, so a recorder writes what it receives
+unchanged). The readers here take either layout (older directories named ``*.mcap`` included) and
+the ``.mcap`` file inside a directory.
 
 Entry points
 ------------
@@ -97,6 +104,11 @@ def _rename_storage_file(path: Path) -> None:
     os.replace(tmp, meta_path)
 
 
+def single_file(path: Path) -> bool:
+    """True when a recording at ``path`` is one MCAP file (the name ends in ``.mcap``)."""
+    return path.suffix == ".mcap"
+
+
 class BagWriter:
     """A rosbag2 MCAP recording being written (use as a context manager, or call :meth:`close`)."""
 
@@ -105,9 +117,14 @@ class BagWriter:
 
         self.path = Path(path)
         prepare_output(self.path, overwrite)
+        # rosbags writes a directory: a single-file recording is written as <name>.partial/ and its
+        # MCAP file moved to <name> on close
+        self._dir = self.path.with_name(self.path.name + ".partial") if single_file(self.path) else self.path
+        if self._dir != self.path and self._dir.exists():
+            shutil.rmtree(self._dir, ignore_errors=True)  # left by a recorder that was killed
         self._store = typestore()
         try:
-            self._writer = Writer(self.path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
+            self._writer = Writer(self._dir, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
             self._writer.open()
         except (OSError, WriterError) as ex:
             raise BagError(
@@ -145,11 +162,11 @@ class BagWriter:
 
     @property
     def storage_file(self) -> Path:
-        """The MCAP file of the recording once closed (``<path>/<name>_0.mcap``)."""
-        return self.path / f"{self.path.name}_0.mcap"
+        """The MCAP file of the recording once closed: the path itself, or ``<path>/<name>_0.mcap``."""
+        return self.path if single_file(self.path) else self.path / f"{self.path.name}_0.mcap"
 
     def close(self) -> None:
-        """Write the metadata and name the MCAP file as ``ros2 bag record`` does (``<name>_0.mcap``).
+        """Write the metadata and put the MCAP file in place (see the module docstring).
 
         Raises
         ------
@@ -161,7 +178,11 @@ class BagWriter:
                 self.closed = True
                 try:
                     self._writer.close()
-                    _rename_storage_file(self.path)
+                    if self._dir == self.path:
+                        _rename_storage_file(self.path)
+                    else:
+                        os.replace(self._dir / f"{self._dir.name}.mcap", self.path)
+                        shutil.rmtree(self._dir)
                 except OSError as ex:
                     raise BagError(
                         f"cannot complete the recording {self.path}: {ex.strerror or ex}"
@@ -179,8 +200,6 @@ def _reader(path: Path) -> Any:
 
     if not path.exists():
         raise BagError(f"no recording at {path}")
-    if path.is_file() and path.suffix == ".mcap" and (path.parent / "metadata.yaml").is_file():
-        path = path.parent  # the MCAP file inside a rosbag2 directory: read the directory
     return AnyReader([path], default_typestore=typestore())
 
 

@@ -15,8 +15,8 @@ What it does:
    ``--camera synthetic`` also ``overhead-tracker`` on its synthetic camera, and the simulator then
    publishes only ``/<id>/ground_truth``: poses reach the planner through rendered frames only;
 2. records the stack's topics in-process (:class:`formation_planner.ros.record.Recorder`) to
-   ``DIR/bag/`` (a rosbag2 directory: ``metadata.yaml`` and the MCAP file ``bag_0.mcap``, which
-   Foxglove opens; ``ros2 bag info DIR/bag``);
+   ``DIR/run.mcap``, one MCAP file (rosbag2's MCAP storage: Foxglove opens it, ``ros2 bag info
+   DIR/run.mcap`` and ``formation-replay DIR/run.mcap`` read it);
 3. waits until the planner has every robot's pose and every driver reports, then sends the scenario's
    goal formation on ``/formation/goal`` (explicit slots, the scenario's leader) and waits for it to be
    accepted;
@@ -199,7 +199,7 @@ def ros_environment(domain_id: int | None) -> dict[str, str]:
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
     p.add_argument("--scenario", required=True, help="scenario YAML (config/scenarios/*.yaml)")
-    p.add_argument("--out", required=True, help="output directory (bag/, report.json, figures, logs/)")
+    p.add_argument("--out", required=True, help="output directory (run.mcap, report.json, figures, logs/)")
     p.add_argument(
         "--planner", choices=["scenario", "milp", "ccilq"], default="scenario", help="planner kind"
     )
@@ -258,16 +258,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     out = Path(args.out)
     log_dir = out / "logs"
-    bag_path = out / "bag"
+    bag_path = out / "run.mcap"
     try:
         from ..outputs import prepare_output_dir
         from .bag import prepare_output
 
         prepare_output_dir(log_dir)
-        prepare_output(bag_path, overwrite=True)  # the previous run's recording goes
-        old_bag = out / "run.mcap"  # where earlier versions recorded: replaced by bag/
-        if (old_bag / "metadata.yaml").is_file():
-            prepare_output(old_bag, overwrite=True)
+        prepare_output(bag_path, overwrite=True)  # the previous run's recording (file or directory) goes
     except (FormationError, BagError) as ex:
         print(f"{PROG}: error: {ex}", file=sys.stderr)
         return 2
@@ -363,7 +360,7 @@ def main(argv: list[str] | None = None) -> int:
     files = ", ".join(str(out / w) for w in wrote)
     print(f"  outcome {outcome}; wall time {wall_s:.1f} s (start to every process stopped: wall_s)")
     print(f"  wrote {files}")
-    print(f"  recording: {bag_path}/ (rosbag2; MCAP file {bag_path / 'bag_0.mcap'} opens in Foxglove)")
+    print(f"  recording: {bag_path} (one MCAP file: open it in Foxglove, or `ros2 bag info {bag_path}`)")
     if stop["signal"]:
         return 130
     s = report["summary"]

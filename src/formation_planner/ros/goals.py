@@ -96,13 +96,23 @@ def resolve_goal(
                 f"centre ({cx:.3f}, {cy:.3f}) is outside the arena "
                 f"x [{a.x_min}, {a.x_max}], y [{a.y_min}, {a.y_max}]"
             )
+        extent = math.hypot(a.width, a.height)
+        for rid in ids:
+            px, py = pos[rid]
+            if not (
+                abs(px - 0.5 * (a.x_min + a.x_max)) <= extent
+                and abs(py - 0.5 * (a.y_min + a.y_max)) <= extent
+            ):
+                raise GoalError(
+                    f"{rid}'s measured position ({px:.3g}, {py:.3g}) is far outside the arena: no slot "
+                    "assignment for a shape goal"
+                )
         starts = np.array([pos[i] for i in ids])
         if req.heading is not None:
             heading = req.heading
         else:
             travel = np.array(req.centre) - starts.mean(axis=0)
             heading = math.atan2(travel[1], travel[0]) if float(np.linalg.norm(travel)) > 1e-9 else 0.0
-        extent = math.hypot(a.width, a.height)
         if req.spacing > extent:
             raise GoalError(f"spacing {req.spacing:g} m is larger than the arena (diagonal {extent:.2f} m)")
         try:

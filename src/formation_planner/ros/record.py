@@ -2,10 +2,10 @@
 
 Usage::
 
-    formation-record --out bag                                   # the stack's topics, seed_4 robots
-    formation-record --out bag --scenario config/scenarios/seed_4.yaml --duration 30
-    formation-record --out poses --topics /jetbot1/pose /jetbot2/pose
-    formation-record --out bag --robots jetbot1 jetbot2 --ros-args -r __ns:=/lab
+    formation-record --out run.mcap                              # the stack's topics, seed_4 robots
+    formation-record --out run.mcap --scenario config/scenarios/seed_4.yaml --duration 30
+    formation-record --out poses.mcap --topics /jetbot1/pose /jetbot2/pose
+    formation-record --out bag --robots jetbot1 jetbot2 --ros-args -r __ns:=/lab   # a directory
 
 Default topics: for every robot ``pose``, ``plan``, ``cmd_vel``, ``ground_truth``, ``driver_status``;
 and ``/formation/goal``, ``/formation/status``, ``/formation/markers``. A topic is subscribed once a
@@ -13,10 +13,11 @@ publisher offers it (its type and QoS are taken from the publisher, like ``ros2 
 reliable only if every publisher is, transient local if every publisher is); messages are written as
 received (raw CDR, no deserialisation), stamped with their arrival time. Stops ``--duration`` seconds
 after the first message, or on SIGINT/SIGTERM, and then writes the bag's metadata (a recorder killed
-with SIGKILL leaves an unreadable bag). The recording is a rosbag2 directory: ``--out bag`` writes
-``bag/metadata.yaml`` and ``bag/bag_0.mcap`` (see :mod:`formation_planner.ros.bag`). An output that
-cannot be created, or a disk that fills up, ends the recording with ``formation-record: error: ...``
-(exit 2).
+with SIGKILL leaves an unreadable bag). ``--out run.mcap`` (a name ending in ``.mcap``) writes one
+MCAP file, which Foxglove and ``ros2 bag info`` open; any other name, ``--out bag``, writes a rosbag2
+directory, ``bag/metadata.yaml`` and ``bag/bag_0.mcap`` (see :mod:`formation_planner.ros.bag`). An
+output that cannot be created, or a disk that fills up, ends the recording with
+``formation-record: error: ...`` (exit 2).
 
 Entry points: :class:`Recorder` (used by ``formation-demo`` too), :func:`main`.
 """
@@ -196,7 +197,9 @@ class RecordNode(Node):
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
     p.add_argument(
-        "--out", required=True, help="recording to write: a rosbag2 directory (bag -> bag/bag_0.mcap)"
+        "--out",
+        required=True,
+        help="recording to write: NAME.mcap (one MCAP file) or NAME (a rosbag2 directory, NAME/NAME_0.mcap)",
     )
     p.add_argument("--topics", nargs="+", help="topics to record (default: the stack's topics)")
     p.add_argument("--robots", nargs="+", help="robot ids for the default topics")
@@ -247,7 +250,7 @@ def main(argv: list[str] | None = None) -> int:
         counts = rn.writer.counts
         print(
             f"{PROG}: wrote {sum(counts.values())} messages on {len(counts)} topics to {args.out} "
-            f"(rosbag2 directory; MCAP file {rn.writer.storage_file})"
+            f"(MCAP file {rn.writer.storage_file})"
         )
         for t in sorted(counts):
             print(f"  {t}: {counts[t]}")

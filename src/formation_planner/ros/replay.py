@@ -137,7 +137,7 @@ def replay(
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
-    p.add_argument("bag", help="recording (rosbag2 directory, e.g. run.mcap)")
+    p.add_argument("bag", help="recording: an MCAP file (run.mcap) or a rosbag2 directory")
     p.add_argument("--topics", nargs="+", help="only these topics (default: all)")
     p.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
     p.add_argument(
