@@ -172,11 +172,19 @@ def init_rclpy(prog: str, args: Sequence[str], **kwargs: Any) -> bool:
     if err is not None:
         print(f"{prog}: error: {err}", file=sys.stderr)
         return False
+    from rclpy.logging import LoggingSeverity, get_logger_level, set_logger_level
+
+    # rcl logs "Failed to parse global arguments" itself before raising: keep the one line below
+    saved = get_logger_level("rcl")
+    set_logger_level("rcl", LoggingSeverity.FATAL)
     try:
         rclpy.init(args=list(args), **kwargs)
     except RuntimeError as ex:  # rclpy's RCLError: a remap, parameter or params file rcl refuses
         print(f"{prog}: error: bad ROS arguments: {rcl_error_text(ex)}", file=sys.stderr)
         return False
+    finally:
+        if get_logger_level("rcl") == LoggingSeverity.FATAL:  # not set by --log-level meanwhile
+            set_logger_level("rcl", saved)
     return True
 
 
