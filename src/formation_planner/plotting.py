@@ -242,19 +242,29 @@ def animation_frames(
 ) -> tuple[FloatArray, int]:
     """Frame times of an animation of ``[t_start, t_end]`` (s) played at ``fps``, and its speed-up.
 
-    The speed-up is the smallest whole number ``k`` for which ``(t_end - t_start) * fps / k + 1``
-    frames fit in ``max_frames`` (1: real time); frames are ``k / fps`` s of the run apart, so the
-    GIF shows ``k`` s of the run per second exactly, plus a last frame at ``t_end``.
+    The speed-up is the smallest whole number ``k`` for which the frames, ``k / fps`` s of the run
+    apart from ``t_start`` plus a last one at ``t_end``, number at most ``max_frames`` (``k = 1``: real
+    time), so the GIF shows exactly ``k`` s of the run per second.
     """
-    if fps <= 0 or max_frames < 2:
-        raise ValueError(f"fps must be > 0 and max_frames >= 2, got {fps}, {max_frames}")
+    if fps <= 0 or max_frames < 3:
+        raise ValueError(f"fps must be > 0 and max_frames >= 3, got {fps}, {max_frames}")
     span = max(0.0, float(t_end) - float(t_start))
-    speed = max(1, math.ceil(span * fps / (max_frames - 1) - 1e-9))
-    step = speed / fps
-    n = math.floor(span / step + 1e-9) + 1
-    times = t_start + step * np.arange(n, dtype=float)
-    if t_end - times[-1] > 1e-6 * max(1.0, step):
-        times = np.append(times, t_end)
+
+    def frames(k: int) -> FloatArray:
+        step = k / fps
+        n = math.floor(span / step + 1e-9) + 1
+        times = float(t_start) + step * np.arange(n, dtype=float)
+        if float(t_start) + span - times[-1] > 1e-6 * max(1.0, step):
+            return np.append(times, float(t_start) + span)
+        if n > 1:
+            times[-1] = float(t_start) + span  # exactly the end
+        return times
+
+    speed = max(1, math.ceil(span * fps / (max_frames - 1) - 1e-9))  # ignoring the last frame
+    times = frames(speed)
+    while len(times) > max_frames:
+        speed += 1
+        times = frames(speed)
     return np.asarray(times, dtype=float), speed
 
 

@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+import yaml
 
 pytest.importorskip("rclpy.serialization", reason="rclpy (the ros extra) is not installed")
 from rclpy.serialization import serialize_message
@@ -33,8 +34,8 @@ def straight(r: int, t: float) -> tuple[float, float, float]:
     return g[0] + 1.0 - f, g[1], np.pi
 
 
-def write_run(path) -> None:
-    with BagWriter(path) as w:
+def write_run(path, overwrite: bool = False) -> None:
+    with BagWriter(path, overwrite=overwrite) as w:
         for k in range(0, 7 * 30):
             t = T0 + k / 30.0
             for r, rid in enumerate(SCEN.ids):
@@ -116,3 +117,33 @@ def test_a_topic_filter_that_matches_nothing_reads_nothing(tmp_path):
     bag = tmp_path / "run.mcap"
     write_run(bag)
     assert list(read_messages(bag, ["/nobody/here"])) == []
+
+
+def test_a_name_ending_in_mcap_is_one_mcap_file_and_another_name_a_rosbag2_directory(tmp_path):
+    single, folder = tmp_path / "run.mcap", tmp_path / "bag"
+    write_run(single)
+    write_run(folder)
+    assert single.is_file() and single.read_bytes()[:8] == b"\x89MCAP0\r\n"  # the MCAP magic
+    assert not (tmp_path / "run.mcap.partial").exists()
+    assert sorted(p.name for p in folder.iterdir()) == ["bag_0.mcap", "metadata.yaml"]
+    meta = yaml.safe_load((folder / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["relative_file_paths"] == ["bag_0.mcap"] and meta["files"][0]["path"] == "bag_0.mcap"
+    # every layout reads the same, the file inside a directory too, with rosbags' own reader
+    counts = topic_counts(single)
+    assert counts == topic_counts(folder) == topic_counts(folder / "bag_0.mcap")
+    for path in (single, folder, folder / "bag_0.mcap"):
+        with AnyReader([path]) as r:
+            assert sum(c.msgcount for c in r.connections) == sum(counts.values())
+    # overwriting replaces either layout
+    write_run(single, overwrite=True)
+    write_run(folder, overwrite=True)
+    assert topic_counts(single) == counts and topic_counts(folder) == counts
+
+
+def test_an_output_that_cannot_be_created_is_a_bag_error(tmp_path):
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(BagError, match="is a file, not a directory"):
+        BagWriter(tmp_path / "afile" / "run.mcap")
+    (tmp_path / "notabag").mkdir()
+    with pytest.raises(BagError, match="not a rosbag2 recording"):
+        BagWriter(tmp_path / "notabag", overwrite=True)
