@@ -396,7 +396,8 @@ def animate(v: RunView, path: str | Path, fps: int = 10, max_frames: int = 300, 
     fig, draw = animation_figure(v, frame_times, speed, dpi)
     canvas = fig.canvas
     background = canvas.copy_from_bbox(fig.bbox)  # type: ignore[attr-defined]  # Agg canvas
-    frames = []
+    frames: list[Image.Image] = []
+    palette: Image.Image | None = None
     try:
         for f in range(len(frame_times)):
             canvas.restore_region(background)  # type: ignore[attr-defined]
@@ -404,7 +405,12 @@ def animate(v: RunView, path: str | Path, fps: int = 10, max_frames: int = 300, 
                 fig.draw_artist(a)
             w, h = canvas.get_width_height()
             rgba = Image.frombuffer("RGBA", (w, h), bytes(canvas.buffer_rgba()), "raw", "RGBA", 0, 1)  # type: ignore[attr-defined]
-            frames.append(rgba.convert("RGB").quantize(colors=255, method=Image.Quantize.MEDIANCUT))
+            rgb = rgba.convert("RGB")
+            if palette is None:  # one palette for every frame, no dithering: small frame deltas
+                palette = rgb.quantize(colors=128, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+                frames.append(palette)
+            else:
+                frames.append(rgb.quantize(palette=palette, dither=Image.Dither.NONE))
     finally:
         plt.close(fig)
     p = Path(path)
