@@ -7,7 +7,8 @@ Entry points
 :func:`formation_slots`
     The same slots placed in the world at a centre and heading.
 :func:`assign_slots`
-    The robot-to-slot assignment that minimises the total squared travel (Hungarian method).
+    The robot-to-slot assignment that minimises the total squared travel (Hungarian method,
+    :func:`min_cost_assignment`, in numpy: no ``scipy.optimize`` in the planner's process).
 
 ``spacing`` is the distance between neighbouring slots, in metres; ``heading`` the direction the
 formation faces, in radians from the world x axis.
@@ -105,6 +106,65 @@ def formation_slots(
     return np.asarray(c + off @ R.T)
 
 
+def min_cost_assignment(cost: ArrayLike) -> NDArray[np.int64]:
+    """The assignment of rows to columns of the square matrix ``cost`` with the least total cost.
+
+    The Hungarian method with row and column potentials (shortest augmenting paths), O(n^3), in numpy.
+    It replaces ``scipy.optimize.linear_sum_assignment``: importing ``scipy.optimize`` into the
+    planner node's process (it carries a second copy of HiGHS) made the node's MILP solves run into
+    their time limit (``make demo``: 685 of 795 replans fell back, against 27 of 201 without it).
+
+    Returns
+    -------
+    ndarray of int, shape (n,)
+        ``result[i]`` is the column of row ``i``.
+
+    Raises
+    ------
+    ScenarioError
+        For a matrix that is not square or holds NaN or infinite costs.
+    """
+    c = np.asarray(cost, dtype=float)
+    if c.ndim != 2 or c.shape[0] != c.shape[1]:
+        raise ScenarioError(f"an assignment needs a square cost matrix, got shape {c.shape}")
+    if not np.all(np.isfinite(c)):
+        raise ScenarioError("an assignment needs finite costs (positions too far apart?)")
+    n = c.shape[0]
+    u = np.zeros(n + 1)  # row potentials (1-based; 0 is the augmenting start)
+    v = np.zeros(n + 1)  # column potentials
+    owner = np.zeros(n + 1, dtype=np.int64)  # owner[j]: row assigned to column j (0: none)
+    way = np.zeros(n + 1, dtype=np.int64)
+    for i in range(1, n + 1):
+        owner[0] = i
+        j0 = 0
+        minv = np.full(n + 1, np.inf)
+        used = np.zeros(n + 1, dtype=bool)
+        while True:
+            used[j0] = True
+            i0 = owner[j0]
+            free = ~used[1:]
+            reduced = c[i0 - 1] - u[i0] - v[1:]
+            better = free & (reduced < minv[1:])
+            minv[1:][better] = reduced[better]
+            way[1:][better] = j0
+            masked = np.where(free, minv[1:], np.inf)
+            j1 = int(np.argmin(masked)) + 1
+            delta = masked[j1 - 1]
+            u[owner[used]] += delta
+            v[used] -= delta
+            minv[1:][free] -= delta
+            j0 = j1
+            if owner[j0] == 0:
+                break
+        while j0:  # augment along the path
+            j1 = int(way[j0])
+            owner[j0] = owner[j1]
+            j0 = j1
+    out = np.empty(n, dtype=np.int64)
+    out[owner[1:] - 1] = np.arange(n)
+    return out
+
+
 def assign_slots(positions: ArrayLike, slots: ArrayLike) -> NDArray[np.int64]:
     """Index of the slot for each robot, minimising the total squared distance travelled.
 
@@ -120,14 +180,10 @@ def assign_slots(positions: ArrayLike, slots: ArrayLike) -> NDArray[np.int64]:
     ndarray of int, shape (n,)
         ``slots[result[i]]`` is robot ``i``'s slot.
     """
-    from scipy.optimize import linear_sum_assignment
-
     p = np.asarray(positions, dtype=float)
     q = np.asarray(slots, dtype=float)
     if p.shape != q.shape or p.ndim != 2 or p.shape[1] != 2:
         raise ScenarioError(f"positions {p.shape} and slots {q.shape} must both have shape (n, 2)")
-    cost = np.sum((p[:, None, :] - q[None, :, :]) ** 2, axis=2)
-    rows, cols = linear_sum_assignment(cost)
-    out = np.empty(len(p), dtype=np.int64)
-    out[rows] = cols
-    return out
+    with np.errstate(over="ignore", invalid="ignore"):
+        cost = np.sum((p[:, None, :] - q[None, :, :]) ** 2, axis=2)
+    return min_cost_assignment(cost)

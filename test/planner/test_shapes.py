@@ -7,9 +7,11 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from formation_planner.exceptions import ScenarioError
-from formation_planner.shapes import assign_slots, formation_slots, shape_offsets
+from formation_planner.shapes import assign_slots, formation_slots, min_cost_assignment, shape_offsets
 
 
 @pytest.mark.parametrize(
@@ -63,3 +65,35 @@ def test_assignment_minimises_total_squared_travel() -> None:
         key=lambda p: sum(((pos[i] - slots[p[i]]) ** 2).sum() for i in range(3)),
     )
     assert list(a) == list(best)
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.integers(1, 6).flatmap(
+        lambda n: st.lists(
+            st.lists(st.floats(-100, 100, allow_nan=False), min_size=n, max_size=n), min_size=n, max_size=n
+        )
+    )
+)
+def test_min_cost_assignment_is_optimal_against_brute_force(rows) -> None:
+    cost = np.array(rows, dtype=float)
+    n = len(cost)
+    a = min_cost_assignment(cost)
+    assert sorted(a.tolist()) == list(range(n))  # a permutation
+    best = min(sum(cost[i, p[i]] for i in range(n)) for p in itertools.permutations(range(n)))
+    assert sum(cost[i, a[i]] for i in range(n)) == pytest.approx(best, abs=1e-9 * (1 + abs(best)))
+
+
+def test_min_cost_assignment_agrees_with_scipy_on_larger_problems() -> None:
+    from scipy.optimize import linear_sum_assignment  # the reference, in the test process only
+
+    rng = np.random.default_rng(3)
+    for n in (7, 12, 30):
+        cost = rng.normal(size=(n, n)) ** 2
+        rows, cols = linear_sum_assignment(cost)
+        ours = min_cost_assignment(cost)
+        assert cost[np.arange(n), ours].sum() == pytest.approx(cost[rows, cols].sum(), rel=1e-12)
+    with pytest.raises(ScenarioError, match="square"):
+        min_cost_assignment(np.zeros((2, 3)))
+    with pytest.raises(ScenarioError, match="finite"):
+        assign_slots([[1e200, 0.0], [0.0, 0.0]], [[0.0, 0.0], [1.0, 0.0]])

@@ -6,7 +6,7 @@ rejection, and count every message (received = used + rejected + dropped). Accep
 independently: the slots are recomputed against the arena, the obstacles (inflated by the robot radius)
 and ``d_min`` with geometry written here. The newest-wins inbox is checked with real threads, and the goal
 path is checked to import nothing (the first ``shape`` goal used to import ``scipy.optimize`` while it
-held the node's lock).
+held the node's lock; the assignment no longer uses scipy at all).
 """
 
 from __future__ import annotations
@@ -245,9 +245,12 @@ def test_a_flood_from_another_thread_loses_nothing_silently():
 
 
 def test_the_goal_path_imports_nothing_once_the_node_module_is_loaded():
-    """The first shape goal must not import a module (scipy.optimize took 0.6-1.7 s under the lock)."""
+    """The first shape goal must not import a module (scipy.optimize took 0.6-1.7 s under the lock),
+    and the planner's process never loads scipy.optimize at all (with it, the node's MILP solves ran
+    into their time limit: the slot assignment is numpy's now)."""
     code = (
         "import sys, json\n"
+        "import formation_planner.ros.planner_node\n"  # all the node imports (rclpy, the planners)
         "from formation_planner.ros.settings import REPO_ROOT, PlannerNodeSettings\n"
         "from formation_planner.ros.supervisor import PoseSample, Supervisor\n"
         "from formation_planner.scenario import load_scenario\n"
@@ -261,6 +264,7 @@ def test_the_goal_path_imports_nothing_once_the_node_module_is_loaded():
         "assert ok and ok2 and not bad, why\n"
         "new = sorted(set(sys.modules) - before)\n"
         "assert not new, new\n"
+        "assert 'scipy.optimize' not in sys.modules, 'scipy.optimize slows the node\\'s MILP solves'\n"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr[-2000:]

@@ -26,10 +26,6 @@ from types import MappingProxyType
 
 import numpy as np
 
-# A shape goal's slot assignment uses scipy.optimize (via formation_planner.shapes). Import it here, at
-# start-up: importing it in the first goal's callback took 0.6-1.7 s on a loaded base station.
-import scipy.optimize  # noqa: F401
-
 from formation_msgs_py.goal import GoalError, GoalRequest, goal_text_from_cdr, parse_goal
 
 from ..exceptions import FormationError
