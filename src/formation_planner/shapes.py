@@ -110,9 +110,9 @@ def min_cost_assignment(cost: ArrayLike) -> NDArray[np.int64]:
     """The assignment of rows to columns of the square matrix ``cost`` with the least total cost.
 
     The Hungarian method with row and column potentials (shortest augmenting paths), O(n^3), in numpy.
-    It replaces ``scipy.optimize.linear_sum_assignment``: importing ``scipy.optimize`` into the
-    planner node's process (it carries a second copy of HiGHS) made the node's MILP solves run into
-    their time limit (``make demo``: 685 of 795 replans fell back, against 27 of 201 without it).
+    It replaces ``scipy.optimize.linear_sum_assignment``, so that no goal has to import
+    ``scipy.optimize`` (0.6-2.5 s on a loaded base station: the first ``shape`` goal froze the planner
+    node while it did) and the planner's process carries no second copy of HiGHS.
 
     Returns
     -------

@@ -246,8 +246,7 @@ def test_a_flood_from_another_thread_loses_nothing_silently():
 
 def test_the_goal_path_imports_nothing_once_the_node_module_is_loaded():
     """The first shape goal must not import a module (scipy.optimize took 0.6-1.7 s under the lock),
-    and the planner's process never loads scipy.optimize at all (with it, the node's MILP solves ran
-    into their time limit: the slot assignment is numpy's now)."""
+    and the planner's process does not load scipy.optimize at all (the slot assignment is numpy's)."""
     code = (
         "import sys, json\n"
         "import formation_planner.ros.planner_node\n"  # all the node imports (rclpy, the planners)
@@ -264,7 +263,7 @@ def test_the_goal_path_imports_nothing_once_the_node_module_is_loaded():
         "assert ok and ok2 and not bad, why\n"
         "new = sorted(set(sys.modules) - before)\n"
         "assert not new, new\n"
-        "assert 'scipy.optimize' not in sys.modules, 'scipy.optimize slows the node\\'s MILP solves'\n"
+        "assert 'scipy.optimize' not in sys.modules\n"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr[-2000:]
