@@ -72,7 +72,7 @@ class Validator:
             If the file cannot be read, is not valid YAML, or its top level is not a mapping.
         """
         p = Path(path)
-        text = self.read_text(p, "YAML")
+        text = self.read_text(p)
         try:
             data = yaml.safe_load(text)
         except yaml.YAMLError as ex:
@@ -90,20 +90,20 @@ class Validator:
         self._check_extent(data, p)
         return data
 
-    def read_text(self, path: str | Path, kind: str = "text") -> str:
+    def read_text(self, path: str | Path) -> str:
         """The UTF-8 text of the regular file ``path`` (at most :data:`MAX_CONFIG_BYTES`).
 
         Raises
         ------
         error
-            For a missing, unreadable or special file, a directory, a file too large, a binary file
-            (a NUL byte) or text that is not UTF-8, naming the file (and the offset of the bad byte).
+            For a missing, unreadable or special file, a directory, a file too large, or one that is
+            not UTF-8 text (binary data, a NUL byte), naming the file.
         """
         p = Path(path)
         try:
             st = p.stat()
             if stat.S_ISDIR(st.st_mode):
-                raise self.error(f"cannot read {p}: it is a directory, not a {kind} file")
+                raise self.error(f"cannot read {p}: it is a directory, not a file")
             if not stat.S_ISREG(st.st_mode):
                 raise self.error(f"cannot read {p}: not a regular file")
             if st.st_size > MAX_CONFIG_BYTES:
@@ -114,17 +114,13 @@ class Validator:
             raise self.error(f"cannot read {p}: {ex.strerror or ex}") from None
         if len(raw) > MAX_CONFIG_BYTES:
             raise self.error(f"cannot read {p}: more than {MAX_CONFIG_BYTES} bytes")
+        binary = f"cannot read {p}: not a text file (binary data, or not UTF-8)"
         try:
             text = raw.decode("utf-8-sig")
-        except UnicodeDecodeError as ex:
-            line = raw[: ex.start].count(b"\n") + 1
-            raise self.error(
-                f"{p} is not UTF-8 {kind} (a binary file?): byte 0x{raw[ex.start]:02x} at offset "
-                f"{ex.start} (line {line})"
-            ) from None
-        if "\x00" in text:
-            at = raw.index(0)
-            raise self.error(f"{p} is a binary file, not {kind}: a NUL byte at offset {at}")
+        except UnicodeDecodeError:
+            raise self.error(binary) from None
+        if "\x00" in text:  # valid UTF-8, but no text file holds a NUL
+            raise self.error(binary)
         return text
 
     def _check_extent(self, data: Any, p: Path) -> None:

@@ -56,9 +56,9 @@ def write(tmp_path: Path, name: str, data: bytes) -> Path:
 @pytest.mark.parametrize(
     ("data", "reason"),
     [
-        (b"name: caf\xe9\n", "is not UTF-8 YAML (a binary file?): byte 0xe9 at offset 9 (line 1)"),
-        (b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR", "not UTF-8"),
-        (b"name: x\x00y\n", "a binary file, not YAML: a NUL byte at offset 7"),
+        (b"name: caf\xe9\n", "not a text file (binary data, or not UTF-8)"),
+        (b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR", "not a text file"),
+        (b"name: x\x00y\n", "not a text file (binary data, or not UTF-8)"),
         (b"[" * 100000, "nests values too deeply"),
         (b"d_min: 1" + b"0" * 5000 + b"\n", "Exceeds the limit (4300 digits)"),
         (b"name: [unclosed\n", "is not valid YAML"),

@@ -39,8 +39,12 @@ def bad(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def cases(d: Path) -> list[tuple[str, list[str], str]]:
     """(script, arguments, text the error must contain)."""
     return [
-        ("formation-sim", [f"{d}/binary.yaml", "--out", f"{d}/o"], "is not UTF-8 YAML"),
-        ("formation-sim", [f"{d}/latin1.yaml", "--out", f"{d}/o"], "byte 0xe9 at offset 9"),
+        (
+            "formation-sim",
+            [f"{d}/binary.yaml", "--out", f"{d}/o"],
+            "not a text file (binary data, or not UTF-8)",
+        ),
+        ("formation-sim", [f"{d}/latin1.yaml", "--out", f"{d}/o"], "not a text file"),
         ("formation-sim", [f"{d}/deep.yaml", "--out", f"{d}/o"], "nests values too deeply"),
         ("formation-sim", [f"{d}/bignum.yaml", "--out", f"{d}/o"], "4300 digits"),
         ("formation-sim", [f"{d}/dir.yaml", "--out", f"{d}/o"], "is a directory"),
@@ -51,7 +55,11 @@ def cases(d: Path) -> list[tuple[str, list[str], str]]:
             ["--robots", "1", "--obstacles", "1", "--json", f"{d}/afile/b.json"],
             "cannot write",
         ),
-        ("formation-planner", ["--ros-args", "-p", f"scenario_file:={d}/binary.yaml"], "is not UTF-8 YAML"),
+        (
+            "formation-planner",
+            ["--ros-args", "-p", f"scenario_file:={d}/binary.yaml"],
+            "not a text file (binary data, or not UTF-8)",
+        ),
         ("formation-planner", ["--ros-args", "--params-file", f"{d}/latin1.yaml"], "--params-file: "),
         ("formation-planner", ["--ros-args", "--params-file", f"{d}/missing.yaml"], "No such file"),
         ("formation-planner", ["--ros-args", "-r", "bad"], "bad ROS arguments: Couldn't parse remap rule"),
@@ -70,7 +78,11 @@ def cases(d: Path) -> list[tuple[str, list[str], str]]:
         ("formation-replay", [f"{d}/junk.mcap"], "cannot read"),
         ("formation-replay", [f"{d}/meta.mcap"], "cannot read"),
         ("formation-replay", [f"{d}/missing.mcap"], "no recording at"),
-        ("formation-demo", ["--scenario", f"{d}/binary.yaml", "--out", f"{d}/demo"], "is not UTF-8 YAML"),
+        (
+            "formation-demo",
+            ["--scenario", f"{d}/binary.yaml", "--out", f"{d}/demo"],
+            "not a text file (binary data, or not UTF-8)",
+        ),
         ("formation-demo", ["--scenario", str(SEED4), "--out", f"{d}/afile/demo"], "cannot write into"),
     ]
 

@@ -106,7 +106,8 @@ def test_planner_node_waits_plans_with_pose_stamps_and_holds_for_a_stale_robot(p
         st = statuses(status)[-1]
         assert st.goal is not None and st.goal["id"] == "tri" and st.goal["kind"] == "shape"
         seen = seen()
-        assert seen <= {"optimal", "feasible_within_limit", "fallback", "infeasible"}, seen
+        # "reactive": the deadline planner's own plan while its solver process starts or runs late
+        assert seen <= {"optimal", "feasible_within_limit", "fallback", "infeasible", "reactive"}, seen
         assert st.solve_ms["count"] >= 3 and st.solve_ms["median"] > 0
         sent = set(feed.stamps)
         dt_ns = round(scen.planner.milp.dt * 1e9)
@@ -195,6 +196,7 @@ def test_planner_node_runs_ccilq_when_asked(probe: Probe):
             "optimal",
             "feasible_within_limit",
             "fallback",
+            "reactive",  # the deadline planner's plan while the cold CCILQ solve runs
         )
         dt, horizon = scen.planner.ccilq.dt, scen.planner.ccilq.horizon
         for _, msg in list(plans["jetbot1"]):
