@@ -128,8 +128,14 @@ def test_a_goal_during_motion_never_stalls_the_control_loop(lab: Lab):
     st_ = lab.send(json.dumps({"slots": SCENARIO_GOALS, "id": "start"}))
     assert st_.goal is not None and st_.goal["id"] == "start", st_.last_rejection
     wait_until(lambda: lab.moving() and lab.last().state is PlannerState.PLANNING, 15.0, "the robots moving")
-    time.sleep(1.0)
+    time.sleep(3.0)
     t_sent = lab.probe.now()
+    before = stamp_gaps(lab.statuses(since=t_sent - 2.0))
+    # without a goal the loop must keep its period, or the test cannot tell what a goal does to it
+    assert before and max(before) <= MAX_GAP_S, (
+        f"the control loop already pauses {max(before or [0]):.3f} s between status messages with no goal "
+        f"arriving ({len(before)} gaps in 2 s): the machine is too loaded to judge"
+    )
     # the planner's first shape goal: the triangle of the scenario's goal formation
     shape = {"shape": "triangle", "centre": [-2.7, 0.14], "heading": 3.1416, "spacing": 0.55, "id": "tri"}
     st_ = lab.send(json.dumps(shape))
@@ -179,6 +185,9 @@ def test_hostile_goals_are_rejected_with_a_reason_and_the_planner_keeps_planning
     assert in_force is not None and first.replan is not None
     gid = in_force["id"]
     t0 = lab.probe.now()
+    earlier = next(s for s in lab.statuses(since=first.stamp - 3.0) if s.replan is not None)
+    assert earlier.replan is not None
+    rate_before = (first.replan["seq"] - earlier.replan["seq"]) / max(first.stamp - earlier.stamp, 1e-3)
     for text, reason in NAMED:
         check_rejected(lab, lab.send(text), gid, reason)
     for data, reason in RAW:
@@ -187,12 +196,13 @@ def test_hostile_goals_are_rejected_with_a_reason_and_the_planner_keeps_planning
     window = lab.statuses(since=t0)
     st_ = window[-1]
     assert st_.goals_received == st_.goals_used + st_.goals_rejected + st_.goals_dropped
-    # alive and still planning: replans went on at (at least half) their rate, and the robots drove on
+    # alive and still planning: replans went on at (at least half) the rate they had before the
+    # barrage, and the robots drove on
     assert lab.alive() and st_.state in (PlannerState.PLANNING, PlannerState.GOAL_REACHED), st_.reason
     assert st_.replan is not None and first.replan is not None
-    assert st_.replan["seq"] - first.replan["seq"] >= 0.5 * 10 * (st_.stamp - first.stamp), (
-        first.replan,
-        st_.replan,
+    rate = (st_.replan["seq"] - first.replan["seq"]) / (st_.stamp - first.stamp)
+    assert rate >= 0.5 * rate_before, (
+        f"replans at {rate:.1f} Hz during the barrage, {rate_before:.1f} Hz before"
     )
     progress = sum(first.goal_errors_m.values()) - sum(st_.goal_errors_m.values())
     assert progress > 0.3 or max(st_.goal_errors_m.values()) < 0.05, (first.goal_errors_m, st_.goal_errors_m)
@@ -200,7 +210,8 @@ def test_hostile_goals_are_rejected_with_a_reason_and_the_planner_keeps_planning
         f"hostile goals: {len(NAMED)} named texts, {len(RAW)} named raw messages, {n_json} hypothesis JSON "
         f"values, {n_bytes} hypothesis byte strings (each sent raw and as a String's CDR); "
         f"{st_.goals_rejected} rejected of {st_.goals_received} received; "
-        f"max status gap meanwhile {max(stamp_gaps(window)):.3f} s"
+        f"max status gap meanwhile {max(stamp_gaps(window)):.3f} s; replans {rate:.1f} Hz "
+        f"({rate_before:.1f} Hz before)"
     )
 
 
@@ -256,6 +267,11 @@ def test_a_flood_of_200_goals_in_2_s_ends_with_the_newest_in_force_and_every_goa
     before = lab.last()
     assert lab.alive() and before.state in (PlannerState.PLANNING, PlannerState.GOAL_REACHED), before.reason
     t0 = lab.probe.now()
+    quiet = stamp_gaps(lab.statuses(since=t0 - 2.0))
+    assert quiet and max(quiet) <= MAX_GAP_S, (
+        f"the control loop already pauses {max(quiet or [0]):.3f} s between status messages before the "
+        "flood: the machine is too loaded to judge"
+    )
     shifted = {k: [round(v[0] + 0.2, 6), v[1]] for k, v in SCENARIO_GOALS.items()}
     goals = [
         json.dumps({"slots": shifted if k % 2 else SCENARIO_GOALS, "id": f"flood-{k}"}) for k in range(200)
