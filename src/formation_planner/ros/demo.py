@@ -12,8 +12,9 @@ children from :mod:`formation_planner.ros.lab_config`, supervised by the same
 ``DIR/logs/``, ``DIR/logs/supervisor.log`` for the starts, exits and restarts, ordered stop). What it
 does:
 
-1. starts ``formation-planner``, ``formation-record`` (to ``DIR/run.mcap``, a rosbag2 MCAP recording
-   of the stack's topics), ``formation-sim-node`` and, per robot (namespace = robot id),
+1. starts ``formation-planner``, ``formation-record`` (to ``DIR/run.mcap``, one MCAP file of the stack's
+   topics in rosbag2's MCAP storage: Foxglove opens it, ``ros2 bag info DIR/run.mcap`` and
+   ``formation-replay DIR/run.mcap`` read it), ``formation-sim-node`` and, per robot (namespace = robot id),
    ``jetbot-driver`` and ``jetbot-motors`` (backend ``none``: the simulator moves the robot; it stops
    ``cmd_timeout_s`` = 0.25 s after its last command, and on ``/formation/estop``, as ``jetbot-motors``
    does); with ``--camera synthetic`` also ``overhead-tracker`` on its synthetic camera, and the
@@ -28,6 +29,11 @@ does:
    plan; then the drivers: their zero command; the recorder last; SIGINT, SIGKILL after 5 s);
 4. writes ``DIR/report.json`` (the format of ``formation-sim``, trajectories resampled from the
    recorded ``/<id>/pose`` messages), ``DIR/trajectories.png`` and ``DIR/animation.gif``.
+
+Wall time: one figure, ``wall_s`` in ``report.json`` (``summary.wall_s`` and ``ros.wall_s``) and in
+the printed summary: seconds from the start of ``formation-demo`` until every process it started has
+stopped and the recording is closed (start-up, the run itself, the settling second, the shutdown);
+writing the report and the figures afterwards is not included.
 
 DDS isolation: the simulated robots use the same topic names as real ones, so the run takes its own
 ``ROS_DOMAIN_ID`` (derived from the process id, never the shell's, which may be a lab's; ``--domain-id``
@@ -210,6 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     from ..exceptions import FormationError
     from ..planner import plan_duration_hint
     from ..scenario import load_scenario
+    from .bag import BagError
 
     try:
         scen_path = Path(args.scenario).resolve()
@@ -229,7 +236,11 @@ def main(argv: list[str] | None = None) -> int:
         )
         return 2
     try:
-        log_dir.mkdir(parents=True, exist_ok=True)
+        from ..outputs import prepare_output_dir
+        from .bag import prepare_output
+
+        prepare_output_dir(log_dir)
+        prepare_output(bag_path, overwrite=True)  # the previous run's recording (file or directory) goes
         (log_dir / "planner_goal.json").unlink(missing_ok=True)  # a fresh run: nothing to resume
         cfg = demo_config(scen_path, args, log_dir, bag_path)
         env = ros_environment(args.domain_id)
@@ -247,7 +258,7 @@ def main(argv: list[str] | None = None) -> int:
         specs = base_station_children(cfg, scen_path, ids, tracker, webview=False)
         specs += simulated_robot_children(scen_path, ids, sim, cfg.restart)
         sup = ProcessSupervisor(log_dir, env)
-    except (FormationError, OSError) as ex:
+    except (FormationError, BagError, OSError) as ex:
         print(f"{PROG}: error: {ex}", file=sys.stderr)
         return 2
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
@@ -274,23 +285,26 @@ def main(argv: list[str] | None = None) -> int:
         sup.close()
         for s, h in old.items():
             signal.signal(s, h)
+    wall_s = time.monotonic() - wall0  # the one wall-time figure (module docstring)
     if outcome in ("bad_start", "no_goal"):
         print(f"{PROG}: the stack did not come up; see {log_dir}/", file=sys.stderr)
         for name, code in exit_codes.items():
             print(f"  {name}: exit {code}", file=sys.stderr)
         return 3
     try:
-        report = _write_report(args, scen, bag_path, out, time.monotonic() - wall0, exit_codes, outcome)
-    except (ValueError, OSError) as ex:
+        report = _write_report(args, scen, bag_path, out, wall_s, exit_codes, outcome)
+    except (ValueError, OSError, FormationError) as ex:
         print(f"{PROG}: error: cannot build the report from {bag_path}: {ex}", file=sys.stderr)
         return 1
     from ..outputs import summary_text
 
     print(summary_text(report))
-    wrote = ["run.mcap", "report.json"] + ([] if args.no_png else ["trajectories.png"])
+    wrote = ["report.json"] + ([] if args.no_png else ["trajectories.png"])
     wrote += [] if args.no_gif else ["animation.gif"]
     files = ", ".join(str(out / w) for w in wrote)
-    print(f"  outcome {outcome}; wall {time.monotonic() - wall0:.1f} s; wrote {files}")
+    print(f"  outcome {outcome}; wall time {wall_s:.1f} s (start to every process stopped: wall_s)")
+    print(f"  wrote {files}")
+    print(f"  recording: {bag_path} (one MCAP file: open it in Foxglove, or `ros2 bag info {bag_path}`)")
     if stop["signal"]:
         return 130
     s = report["summary"]
