@@ -102,7 +102,13 @@ def test_planner_node_waits_plans_with_pose_stamps_and_holds_for_a_stale_robot(p
 
         # the solver process answers within the deadline (until its imports are done, and whenever it is
         # late on this loaded machine, the reactive mode's plan goes out instead: every replan publishes)
-        wait_until(lambda: seen() & {"optimal", "feasible_within_limit"}, 40.0, "a solver plan")
+        wait_until(
+            lambda: (
+                seen() & {"optimal", "feasible_within_limit"} and statuses(status)[-1].solve_ms["count"] >= 3
+            ),
+            40.0,
+            "a solver plan, and three replans",
+        )
         st = statuses(status)[-1]
         assert st.goal is not None and st.goal["id"] == "tri" and st.goal["kind"] == "shape"
         assert "infeasible" not in seen()  # nothing ever forced every robot to hold
