@@ -31,7 +31,6 @@ import math
 from pathlib import Path
 from typing import Any
 
-from .exceptions import FormationError
 from .metrics import report_figures
 from .planner import MilpPlanner, Planner, make_planner
 from .scenario import Scenario, scenario_from_dict
@@ -117,35 +116,6 @@ ABLATION: list[tuple[str, dict[str, Any]]] = [
     ("+ local search (default)", {}),
     ("+ HiGHS branch-and-cut instead of local search", {"improve": "highs"}),
 ]
-
-
-def with_deterministic(scenario: Scenario) -> Scenario:
-    """``scenario`` with ``deterministic = True`` in every settings block that has such a field (the
-    simulator's and each planner's): the hook for issue 8's deterministic mode.
-
-    Raises
-    ------
-    FormationError
-        When no settings block has a ``deterministic`` field yet.
-    """
-    sim, milp, ccilq = scenario.sim, scenario.planner.milp, scenario.planner.ccilq
-    found = False
-
-    def on(obj: Any) -> Any:
-        nonlocal found
-        if any(f.name == "deterministic" for f in dataclasses.fields(obj)):
-            found = True
-            return dataclasses.replace(obj, deterministic=True)
-        return obj
-
-    planner = dataclasses.replace(scenario.planner, milp=on(milp), ccilq=on(ccilq))
-    new = dataclasses.replace(scenario, sim=on(sim), planner=planner)
-    if not found:
-        raise FormationError(
-            "--deterministic: neither the simulator's nor the planners' settings have a 'deterministic' "
-            "field yet (issue 8, item 4)"
-        )
-    return new
 
 
 def make_variant(scenario: Scenario, kind: PlannerKind, overrides: dict[str, Any] | None) -> Planner:

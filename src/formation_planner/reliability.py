@@ -29,7 +29,7 @@ tolerance), collision (a body more than 5 mm inside an obstacle, or a pair more 
 Entry points
 ------------
 :class:`SweepSettings`, :func:`plan_runs`, :func:`run_one`, :func:`judge_report`, :func:`summarise`,
-:func:`run_sweep`, :class:`BusyCore`, :func:`sim_supports_deterministic`.
+:func:`run_sweep`, :class:`BusyCore`.
 
 JSON (``--json F``)::
 
@@ -127,11 +127,6 @@ class SweepSettings:
             raise FormationError(f"--random must be >= 0, got {self.random}")
         if self.moving < 0:
             raise FormationError(f"--moving must be >= 0, got {self.moving}")
-        if self.deterministic and not sim_supports_deterministic():
-            raise FormationError(
-                "--deterministic: formation-sim has no --deterministic option yet (issue 8, item 4); "
-                "the sweep passes it through as soon as formation_planner.cli.sim accepts it"
-            )
 
 
 @dataclass(frozen=True)
@@ -144,13 +139,6 @@ class RunSpec:
     planner: str
     seed: int
     busy: bool
-
-
-def sim_supports_deterministic() -> bool:
-    """Whether ``formation-sim`` accepts ``--deterministic`` (the hook for issue 8's item 4)."""
-    from .cli.sim import build_parser
-
-    return any("--deterministic" in a.option_strings for a in build_parser()._actions)
 
 
 def shipped_scenario_files(directory: Path, only: Sequence[str] | None = None) -> list[Path]:

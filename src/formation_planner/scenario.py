@@ -610,3 +610,18 @@ def validate_goals(scen: Scenario, goals: Mapping[str, Sequence[float]]) -> None
             raise ScenarioError(f"goal for {rid!r}: {why}")
     merged = np.array([goals[r.id][:2] if r.id in goals else r.goal for r in scen.robots], dtype=float)
     _check_spread(scen, merged, "goal")
+
+
+def deterministic_scenario(scen: Scenario) -> Scenario:
+    """``scen`` with both planners in deterministic mode: work limits (HiGHS node and LP iteration
+    limits, fixed local-search and AL/ILQ budgets) instead of wall-clock limits, so the same scenario
+    gives the same trajectory on any machine (``formation-sim --deterministic``, the tests)."""
+    pl = scen.planner
+    return replace(
+        scen,
+        planner=replace(
+            pl,
+            milp=replace(pl.milp, deterministic=True),
+            ccilq=replace(pl.ccilq, deterministic=True),
+        ),
+    )

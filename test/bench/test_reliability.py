@@ -21,7 +21,6 @@ from formation_planner.reliability import (
     judge_report,
     run_command,
     run_one,
-    sim_supports_deterministic,
     summarise,
 )
 
@@ -231,4 +230,4 @@ def test_sweep_cli_with_a_planner_and_bad_options(tmp_path: Path) -> None:
     )
     assert p.returncode == 2 and "nope" in p.stderr and "Traceback" not in p.stderr
     det = main([*args, "--deterministic", "--json", str(out), "--quiet"])
-    assert det == (0 if sim_supports_deterministic() else 2)
+    assert det == 0

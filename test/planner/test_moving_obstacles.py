@@ -98,9 +98,9 @@ def _pair_min(states: np.ndarray) -> float:
 
 
 def _deterministic(scen: Scenario) -> Scenario:
-    from formation_planner.bench import with_deterministic
+    from formation_planner.scenario import deterministic_scenario
 
-    return with_deterministic(scen)
+    return deterministic_scenario(scen)
 
 
 def test_the_judge_against_hand_computed_cases() -> None:

@@ -30,11 +30,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..bench import ABLATION, SEED_FIG14_S, grid_scenario, run_case, run_orca_case, with_deterministic
+from ..bench import ABLATION, SEED_FIG14_S, grid_scenario, run_case, run_orca_case
 from ..compare import METHODS, compare_cases, side_by_side_markdown
 from ..exceptions import FormationError
 from ..outputs import prepare_output_dir
-from ..scenario import Scenario
+from ..scenario import Scenario, deterministic_scenario
 from ..settings import PlannerKind
 
 ORCA = "orca"
@@ -297,13 +297,17 @@ def main(argv: list[str] | None = None) -> int:
                 if only and name not in only:
                     continue
                 _run_methods(
-                    name, with_deterministic(scen) if args.deterministic else scen, methods, args, cases
+                    name, deterministic_scenario(scen) if args.deterministic else scen, methods, args, cases
                 )
         else:
             for r, o in _grid_cases(args):
                 scen = grid_scenario(r, o)
                 _run_methods(
-                    scen.name, with_deterministic(scen) if args.deterministic else scen, methods, args, cases
+                    scen.name,
+                    deterministic_scenario(scen) if args.deterministic else scen,
+                    methods,
+                    args,
+                    cases,
                 )
             if args.ablation:
                 for label, over in ABLATION:

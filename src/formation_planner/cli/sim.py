@@ -13,22 +13,9 @@ import sys
 from ..exceptions import FormationError
 from ..outputs import prepare_output_dir, run_view, summary_text, write_outputs
 from ..planner import make_planner
-from ..scenario import Scenario, load_scenario
+from ..scenario import deterministic_scenario, load_scenario
 from ..settings import PlannerKind
 from ..sim import report_dict, simulate
-
-
-def deterministic_scenario(scen: Scenario) -> Scenario:
-    """``scen`` with both planners in deterministic mode (work limits, no wall clock)."""
-    pl = scen.planner
-    return dataclasses.replace(
-        scen,
-        planner=dataclasses.replace(
-            pl,
-            milp=dataclasses.replace(pl.milp, deterministic=True),
-            ccilq=dataclasses.replace(pl.ccilq, deterministic=True),
-        ),
-    )
 
 
 def build_parser() -> argparse.ArgumentParser:
