@@ -7,7 +7,8 @@ Entry points
     line 2, triangle 3, diamond 4, square 4) and the seed's obstacle scenarios (``seed_1..4``, and the
     appendix's ``line_1..3`` and ``diamond_1..3``).
 :func:`shipped_scenarios`
-    ``(name, Scenario)`` of every ``config/scenarios/*.yaml`` (the ORCA benchmark's set).
+    ``(name, Scenario)`` of every ``config/scenarios/*.yaml`` and ``config/scenarios/dynamic/*.yaml``
+    (the ORCA benchmark's set).
 :func:`run_ccilq_case`
     One closed-loop run with :class:`~formation_planner.ccilq_planner.CcilqPlanner`, summarised in the
     case format of the MILP benchmark plus the cold convergence figures.
@@ -86,8 +87,8 @@ def ccilq_cases(directory: Path | str | None = None) -> list[tuple[str, Scenario
 
 
 def shipped_scenarios(directory: Path | str | None = None) -> list[tuple[str, Scenario]]:
-    """``(name, Scenario)`` of every ``config/scenarios/*.yaml``, sorted by name (the ORCA benchmark's
-    and the reliability sweep's set).
+    """``(name, Scenario)`` of every ``config/scenarios/*.yaml`` (then ``dynamic/*.yaml``), sorted by
+    name (the ORCA benchmark's and the reliability sweep's set).
 
     Raises
     ------
@@ -95,7 +96,7 @@ def shipped_scenarios(directory: Path | str | None = None) -> list[tuple[str, Sc
         When the directory has no scenario or a file is invalid (the message names it).
     """
     d = Path(directory) if directory is not None else SCENARIO_DIR
-    files = sorted(d.glob("*.yaml"))
+    files = sorted(d.glob("*.yaml")) + sorted((d / "dynamic").glob("*.yaml"))
     if not files:
         raise ScenarioError(f"no scenario files in {d} (run from a project checkout)")
     return [(f.stem, load_scenario(f)) for f in files]

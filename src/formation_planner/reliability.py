@@ -4,8 +4,8 @@ and never collide?
 Groups of runs (:func:`plan_runs`):
 
 ``shipped``
-    every ``config/scenarios/*.yaml`` x each planner x each seed, with pose noise (3 mm) and process
-    noise (5 mm/sqrt(s));
+    every ``config/scenarios/*.yaml`` and ``dynamic/*.yaml`` x each planner x each seed, with pose noise
+    (3 mm) and process noise (5 mm/sqrt(s));
 ``shipped_busy``
     the same while another process keeps one core busy (:class:`BusyCore`), as on a base station that
     also runs the camera;
@@ -142,14 +142,15 @@ class RunSpec:
 
 
 def shipped_scenario_files(directory: Path, only: Sequence[str] | None = None) -> list[Path]:
-    """``directory/*.yaml`` sorted, or only the stems in ``only``.
+    """``directory/*.yaml`` and ``directory/dynamic/*.yaml`` (the changing-world scenarios: moving
+    and appearing obstacles) sorted, or only the stems in ``only``.
 
     Raises
     ------
     FormationError
         When a name in ``only`` has no file (the message lists the known ones).
     """
-    files = sorted(directory.glob("*.yaml"))
+    files = sorted(directory.glob("*.yaml")) + sorted((directory / "dynamic").glob("*.yaml"))
     if only is None:
         return files
     stems = {f.stem: f for f in files}

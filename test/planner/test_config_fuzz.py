@@ -99,7 +99,7 @@ def test_missing_directory_special_and_oversized_files(tmp_path):
 
 
 def test_every_shipped_config_file_still_loads():
-    for p in sorted((REPO_ROOT / "config" / "scenarios").glob("*.yaml")):
+    for p in sorted((REPO_ROOT / "config" / "scenarios").rglob("*.yaml")):
         assert isinstance(load_scenario(p), Scenario)
     for p in sorted((REPO_ROOT / "config").rglob("*.yaml")):
         assert params_file_error(["--params-file", str(p)]) is None, p

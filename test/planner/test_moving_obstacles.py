@@ -20,7 +20,7 @@ from formation_planner.ros.settings import REPO_ROOT
 from formation_planner.scenario import Scenario, load_scenario, scenario_from_dict
 from formation_planner.sim import simulate
 
-SCEN_DIR = REPO_ROOT / "config" / "scenarios"
+SCEN_DIR = REPO_ROOT / "config" / "scenarios" / "dynamic"
 MOVING = ["moving_box_01", "moving_box_02", "moving_box_03", "moving_person", "appearing_box"]
 
 

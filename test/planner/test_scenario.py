@@ -14,7 +14,7 @@ from formation_planner.exceptions import ScenarioError
 from formation_planner.scenario import load_scenario, scenario_from_dict
 
 ROOT = Path(__file__).resolve().parents[2]
-SCENARIOS = sorted((ROOT / "config" / "scenarios").glob("*.yaml"))
+SCENARIOS = sorted((ROOT / "config" / "scenarios").rglob("*.yaml"))
 
 BASE: dict[str, Any] = {
     "name": "t",

@@ -18,7 +18,7 @@ from formation_planner.scenario import load_scenario
 
 from .conftest import Probe, wait_until
 
-SCEN_DIR = REPO_ROOT / "config" / "scenarios"
+SCEN_DIR = REPO_ROOT / "config" / "scenarios" / "dynamic"
 
 
 def test_the_updates_follow_the_scenario_clock() -> None:
@@ -38,7 +38,7 @@ def test_the_updates_follow_the_scenario_clock() -> None:
     assert gone.action is ObstacleAction.DELETE and gone.name == "sim/0"  # not there yet
     (there,) = obstacle_updates(app, dynamic_obstacles(app), 5.0, True, 7, 0.8)
     assert there.action is ObstacleAction.ADD and there.velocity == (0.0, 0.0)
-    static = load_scenario(SCEN_DIR / "seed_4.yaml")
+    static = load_scenario(SCEN_DIR.parent / "seed_4.yaml")
     assert dynamic_obstacles(static) == ()  # the planner has those from the file
 
 

@@ -115,6 +115,6 @@ def test_an_obstacle_put_on_a_robot_is_reported() -> None:
 
 
 def test_the_files_moving_and_appearing_obstacles_are_not_static_ones() -> None:
-    scen = load_scenario(REPO_ROOT / "config" / "scenarios" / "appearing_box.yaml")
+    scen = load_scenario(REPO_ROOT / "config" / "scenarios" / "dynamic" / "appearing_box.yaml")
     w = LiveWorld(scen)
     assert len(w.world(NOW)) == 0 and w.skipped_from_file == 1
