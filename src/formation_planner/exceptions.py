@@ -24,9 +24,5 @@ class ProblemDefinitionError(FormationError, ValueError):
     """A planning problem has inconsistent shapes or values (message names the shapes)."""
 
 
-class SolverError(FormationError, RuntimeError):
-    """A solver failed in a way the planner cannot turn into a safe result."""
-
-
 class OutputError(FormationError):
     """An output file or directory cannot be created or written (message: the path and the reason)."""

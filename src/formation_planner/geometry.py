@@ -1,4 +1,4 @@
-"""Planar geometry: convex polygons, inflation, signed distances, swept-segment checks.
+"""Planar geometry: convex polygons, inflation, signed distances.
 
 Entry points
 ------------
@@ -7,10 +7,6 @@ Entry points
     half-plane form ``{p : L p <= b}`` (:meth:`ConvexPolygon.from_halfspaces`).
 :func:`signed_distance`
     Exact Euclidean signed distance from points to a polygon (negative inside).
-:func:`segment_polygon_clearance`
-    Smallest distance between a moving point's straight segment and a polygon (negative if it crosses).
-:func:`segment_origin_distance`
-    Smallest norm along a segment, used for the relative motion of two robots between two samples.
 
 All lengths are in metres. Arrays of points have shape ``(n, 2)``.
 """
@@ -244,11 +240,6 @@ class ConvexPolygon:
         v = self.vertices
         return float(v[:, 0].min()), float(v[:, 0].max()), float(v[:, 1].min()), float(v[:, 1].max())
 
-    def to_halfspaces(self) -> tuple[FloatArray, FloatArray]:
-        """``(L, b)`` with unit rows, interior ``L p < b``."""
-        return self.normals.copy(), self.offsets.copy()
-
-
 def point_segment_distance(p: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
     """Distance from points ``p`` (n, 2) to segment ``a``–``b`` (each shape (2,)). Returns shape (n,)."""
     ab = b - a
@@ -269,54 +260,6 @@ def signed_distance(points: ArrayLike, poly: ConvexPolygon) -> FloatArray:
     face_depth = p @ poly.normals.T - poly.offsets  # (n, F), all < 0 inside
     inside = np.all(face_depth < 0, axis=1)
     return np.where(inside, face_depth.max(axis=1), d)
-
-
-def segment_polygon_clearance(a: ArrayLike, b: ArrayLike, poly: ConvexPolygon) -> float:
-    """Smallest distance from the segment ``a``–``b`` to ``poly``; negative (penetration) if they meet.
-
-    The negative value is the deepest signed distance reached along the segment, found by sampling
-    the segment finely plus the exact endpoint and vertex distances, so a crossing is never reported
-    as clear.
-    """
-    a = np.asarray(a, dtype=float)
-    b = np.asarray(b, dtype=float)
-    # Crossing test: clip the segment against every half-plane (Cyrus–Beck).
-    t0, t1 = 0.0, 1.0
-    d = b - a
-    crosses = True
-    for n, c in zip(poly.normals, poly.offsets, strict=True):
-        num = c - n @ a  # inside if n @ (a + t d) < c
-        den = n @ d
-        if abs(den) < 1e-15:
-            if num <= 0:
-                crosses = False
-                break
-            continue
-        t = num / den
-        if den > 0:
-            t1 = min(t1, t)
-        else:
-            t0 = max(t0, t)
-        if t0 >= t1:
-            crosses = False
-            break
-    if crosses:
-        ts = np.linspace(t0, t1, 9)
-        return float(signed_distance(a + ts[:, None] * d, poly).min())
-    best = float(signed_distance(np.array([a, b]), poly).min())
-    best = min(best, float(point_segment_distance(poly.vertices, a, b).min()))
-    return best
-
-
-def segment_origin_distance(r0: ArrayLike, r1: ArrayLike) -> float:
-    """Smallest ``||r0 + t (r1 - r0)||`` over ``t`` in [0, 1].
-
-    With two robots moving linearly in time between two common samples, their relative position moves
-    along this segment, so this is their closest approach between the samples.
-    """
-    r0 = np.asarray(r0, dtype=float)
-    r1 = np.asarray(r1, dtype=float)
-    return float(point_segment_distance(np.zeros((1, 2)), r0, r1)[0])
 
 
 def regular_polygon_normals(n_faces: int, phase: float = 0.0) -> FloatArray:

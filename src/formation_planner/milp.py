@@ -878,6 +878,21 @@ class Improve(str, Enum):
     NONE = "none"  # return the warm-start LP
 
 
+def _use_threads(h: highspy.Highs, threads: int) -> None:
+    """Run ``h`` on ``threads`` threads.
+
+    HiGHS runs every instance of a process on one global thread scheduler, made by the first run; an
+    instance that asks for another number of threads then fails (``kError``, model status
+    ``kNotset``: no solution at all). That happens after any other HiGHS user in the process (a test's
+    reference solve, a tool) ran with its default, so the scheduler is reset to ``threads`` first.
+    Nothing in this stack runs HiGHS concurrently with a solve in the same process.
+    """
+    n = int(h.getThreadSchedulerNumThreads())
+    if n not in (0, threads):
+        h.resetGlobalScheduler(True)
+    h.setOptionValue("threads", threads)
+
+
 class _FixedBinarySearch:
     """LP re-solves of one model with every disjunction fixed to one face (HiGHS keeps the basis).
 
@@ -1228,7 +1243,7 @@ def solve_milp(
         lp, _integ = m.highs_lp()
         h = highspy.Highs()
         h.setOptionValue("output_flag", False)
-        h.setOptionValue("threads", int(threads))
+        _use_threads(h, int(threads))
         h.setOptionValue("mip_rel_gap", float(mip_rel_gap))
         h.setOptionValue("time_limit", max(1e-3, left()))
         if deterministic:

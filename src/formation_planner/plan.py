@@ -45,11 +45,6 @@ class PlanStatus(str, Enum):
         return self in (PlanStatus.OPTIMAL, PlanStatus.FEASIBLE)
 
 
-def wrap_angle(a: FloatArray | float) -> FloatArray:
-    """Angles wrapped to [-pi, pi)."""
-    return np.asarray((np.asarray(a) + np.pi) % (2 * np.pi) - np.pi)
-
-
 @dataclass(frozen=True, eq=False)
 class Plan:
     """A joint plan on the time grid ``t0 + k * dt``, k = 0..N.

@@ -127,16 +127,20 @@ def corner_problem(N: int = 3) -> MilpProblem:
 
 
 def test_tiny_milp_equals_exhaustive_enumeration() -> None:
+    """The hand-checkable optimum (every face assignment's LP, enumerated) is what both improvement
+    modes return, with an OPTIMAL status: the problem is small enough for no excuse. The enumeration
+    runs HiGHS with its default threads first, so this also checks that a solve still works after
+    another HiGHS user in the process (a shared thread scheduler)."""
     p = corner_problem()
     exact = enumerate_optimum(p, prune=False)
     assert math.isfinite(exact)
-    for improve in ("highs", "local"):
-        sol = solve_milp(p, time_limit=20.0, improve=improve, prune=False, improve_max_solves=1000)
-        assert sol.objective is not None
-        if sol.status is SolveStatus.OPTIMAL:
-            assert sol.objective == pytest.approx(exact, abs=1e-6)
-        else:  # a local search that could not prove optimality is never better than the optimum
-            assert sol.objective >= exact - 1e-6
+    sol = solve_milp(p, time_limit=20.0, improve="highs", prune=False, improve_max_solves=1000)
+    assert sol.status is SolveStatus.OPTIMAL, sol.message  # branch-and-cut proves it
+    assert sol.objective == pytest.approx(exact, abs=1e-6)
+    # the local search cannot prove optimality (it says feasible) but finds the same optimum here
+    sol = solve_milp(p, time_limit=20.0, improve="local", prune=False, improve_max_solves=1000)
+    assert sol.status in (SolveStatus.OPTIMAL, SolveStatus.FEASIBLE), sol.message
+    assert sol.objective == pytest.approx(exact, abs=1e-6)
 
 
 def test_pruning_rules_1_and_2_are_exact() -> None:
@@ -171,17 +175,19 @@ def test_big_m_is_tight_per_row() -> None:
             assert -A[row, z] < 10.0
 
 
-def test_local_search_optimality_claim_is_true() -> None:
-    """When the local search reports OPTIMAL (no disjunction binding), the answer equals the exact
-    optimum; checked on several corner geometries."""
+def test_local_search_and_branch_and_cut_reach_the_exact_optimum() -> None:
+    """On several corner geometries: HiGHS branch-and-cut returns the enumerated optimum with an
+    OPTIMAL status, and the dual-guided local search returns the same objective; it claims OPTIMAL
+    only when it is (here it says feasible: it proves nothing)."""
     for goal_y, N in itertools.product((-0.3, -0.5, 0.4), (2, 3)):
         p = dataclasses.replace(corner_problem(N), goal_targets=np.full((1, N, 2), [0.9, goal_y]))
-        sol = solve_milp(p, time_limit=20.0, improve="local", prune=False, improve_max_solves=1000)
         exact = enumerate_optimum(p, prune=False)
-        assert sol.objective is not None
-        if sol.status is SolveStatus.OPTIMAL:
-            assert sol.objective == pytest.approx(exact, abs=1e-6)
-        assert sol.objective >= exact - 1e-6
+        bc = solve_milp(p, time_limit=20.0, improve="highs", prune=False, improve_max_solves=1000)
+        assert bc.status is SolveStatus.OPTIMAL, (goal_y, N, bc.message)
+        assert bc.objective == pytest.approx(exact, abs=1e-6)
+        ls = solve_milp(p, time_limit=20.0, improve="local", prune=False, improve_max_solves=1000)
+        assert ls.status in (SolveStatus.OPTIMAL, SolveStatus.FEASIBLE), (goal_y, N, ls.message)
+        assert ls.objective == pytest.approx(exact, abs=1e-6), (goal_y, N)
 
 
 def test_segments_stay_outside_between_samples() -> None:

@@ -156,10 +156,6 @@ class BagWriter:
                 raise BagError(f"cannot write to {self.path}: {ex.strerror or ex}") from None
             self.counts[topic] = self.counts.get(topic, 0) + 1
 
-    def write_message(self, topic: str, msgtype: str, t_ns: int, msg: Any) -> None:
-        """Serialise a rosbags message object (e.g. from :func:`read_messages`) and write it."""
-        self.write(topic, msgtype, t_ns, self._store.serialize_cdr(msg, msgtype))
-
     @property
     def storage_file(self) -> Path:
         """The MCAP file of the recording once closed: the path itself, or ``<path>/<name>_0.mcap``."""
