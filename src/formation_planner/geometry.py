@@ -240,6 +240,7 @@ class ConvexPolygon:
         v = self.vertices
         return float(v[:, 0].min()), float(v[:, 0].max()), float(v[:, 1].min()), float(v[:, 1].max())
 
+
 def point_segment_distance(p: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
     """Distance from points ``p`` (n, 2) to segment ``a``–``b`` (each shape (2,)). Returns shape (n,)."""
     ab = b - a

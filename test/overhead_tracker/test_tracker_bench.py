@@ -25,10 +25,17 @@ def test_bench_reports_accuracy_and_the_homography_gap(
         assert r[cond]["heading_deg"]["median"] < 1.0
         # Ignoring the 10 cm marker height costs centimetres: the reason the tracker intersects at height.
         assert r[cond]["homography_position_mm"]["median"] > 10.0
-    accuracy = {
-        t["metric"]: t["met"] for t in r["targets"] if "position" in t["metric"] or "heading" in t["metric"]
-    }
-    assert accuracy and all(accuracy.values())
+    # the accuracy targets, checked here on the figures (not on the benchmark's own flags)
+    assert r["clean"]["position_mm"]["p95"] <= 10.0
+    assert r["clean"]["detection_rate"] >= 0.99 and r["degraded"]["detection_rate"] >= 0.95
+    assert r["clean"]["wrong_detections"] == 0 and r["degraded"]["wrong_detections"] == 0
+    # and the flags it prints say the same as the figures
+    for t in r["targets"]:
+        got = r
+        for part in t["metric"].split("."):
+            got = got[part]
+        op, value = t["target"].split()
+        assert t["met"] == (got <= float(value) if op == "<=" else got >= float(value)), t
 
 
 def test_bench_rejects_bad_arguments(capsys: pytest.CaptureFixture[str]) -> None:

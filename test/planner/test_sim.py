@@ -19,12 +19,12 @@ from formation_planner.sim import report_dict, simulate
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def test_seed_1_reaches_its_goal_without_collision(tmp_path: Path) -> None:
+def test_seed_1_reaches_its_goal_without_collision(tmp_path: Path, judge) -> None:
     s = load_scenario(ROOT / "config/scenarios/seed_1.yaml")
     res = simulate(s)
-    assert res.reached
-    assert res.final_errors.max() < 0.05
-    assert res.figures.collisions == 0 and res.figures.min_obstacle_clearance_m > 0
+    j = judge(s, res.times, res.states)
+    assert j.reached and j.safe and j.min_clearance_m > 0, j
+    assert res.reached and res.figures.collisions == 0  # the run's own summary agrees
     rep = report_dict(res)
     assert set(rep) >= {"scenario", "planner", "dt", "d_min", "robots", "obstacles", "replans", "summary"}
     traj = np.array(rep["robots"][0]["trajectory"])
@@ -36,7 +36,7 @@ def test_seed_1_reaches_its_goal_without_collision(tmp_path: Path) -> None:
     assert json.loads(paths["report"].read_text())["summary"]["reached"] is True
 
 
-def test_two_robots_swapping_places_never_come_closer_than_d_min() -> None:
+def test_two_robots_swapping_places_never_come_closer_than_d_min(judge) -> None:
     s = scenario_from_dict(
         {
             "arena": {"x": [-2, 2], "y": [-1, 1]},
@@ -48,25 +48,25 @@ def test_two_robots_swapping_places_never_come_closer_than_d_min() -> None:
         }
     )
     res = simulate(s)
-    assert res.reached
-    assert res.figures.min_robot_distance_m >= s.d_min - 1e-3
+    j = judge(s, res.times, res.states)
+    assert j.reached and j.min_pair_m >= s.d_min - 1e-3, j
 
 
-def test_pose_and_process_noise_runs_stay_safe() -> None:
+def test_pose_and_process_noise_runs_stay_safe(judge) -> None:
     s = load_scenario(ROOT / "config/scenarios/line_1.yaml")
     import dataclasses
 
     res = simulate(s, settings=dataclasses.replace(s.sim, pose_noise=0.003, process_noise=0.005, seed=3))
-    assert res.reached
-    assert res.figures.obstacle_collisions == 0 and res.figures.robot_collisions == 0
+    j = judge(s, res.times, res.states)
+    assert j.reached and j.safe, j
 
 
 @pytest.mark.slow
-def test_seed_4_passes_the_narrow_passage_one_at_a_time() -> None:
+def test_seed_4_passes_the_narrow_passage_one_at_a_time(judge) -> None:
     s = load_scenario(ROOT / "config/scenarios/seed_4.yaml")
     res = simulate(s)
-    assert res.reached and res.figures.collisions == 0
-    assert res.final_errors.max() < 0.05
+    j = judge(s, res.times, res.states)
+    assert j.reached and j.safe, j
     # every robot went through the passage x in [-2, -1], 0 < y < 0.3 (or round an obstacle), and the
     # formation broke there: at some time two robots were in the passage in single file
     inside = (
@@ -83,7 +83,7 @@ def test_seed_4_passes_the_narrow_passage_one_at_a_time() -> None:
         assert np.ptp(ys) < 0.2  # single file, not abreast
 
 
-def test_formation_sim_cli_writes_all_outputs(tmp_path: Path) -> None:
+def test_formation_sim_cli_writes_all_outputs(tmp_path: Path, judge) -> None:
     p = subprocess.run(
         [
             sys.executable,
@@ -104,6 +104,10 @@ def test_formation_sim_cli_writes_all_outputs(tmp_path: Path) -> None:
     assert "reached all goals: yes" in p.stdout
     for f in ("report.json", "trajectories.png", "animation.gif"):
         assert (tmp_path / f).stat().st_size > 1000
+    rep = json.loads((tmp_path / "report.json").read_text())
+    traj = np.array([r["trajectory"] for r in rep["robots"]])  # (robots, T, [t, x, y, theta])
+    j = judge(load_scenario(ROOT / "config/scenarios/seed_1.yaml"), traj[0, :, 0], traj[:, :, 1:])
+    assert j.reached and j.safe, j
 
 
 def test_bench_case_format_and_grid() -> None:

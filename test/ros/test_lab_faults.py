@@ -97,6 +97,12 @@ class Lab:
         with self.probe.lock:
             return stamp_to_seconds(self.truth[rid][-1][1].header.stamp)
 
+    def drive(self) -> None:
+        """Send the good goal and wait until every robot drives towards it."""
+        st = self.send_goal(json.dumps(GOOD))
+        assert st.goal is not None and st.goal["id"] == "good", st.last_rejection
+        wait_until(self.all_moving, 8.0, "every robot moving towards the goal")
+
     def send_goal(self, text: str) -> PlannerStatus:
         n = self.last_status().goals_received
         self.goal_pub.publish(String(data=text))
@@ -112,9 +118,11 @@ def start_sim(procs: Procs, name: str, robots: str) -> None:
     procs.start(name, [script("formation-sim-node"), "--ros-args", *args])
 
 
-@pytest.fixture(scope="module")
-def lab(module_procs: Procs, module_probe: Probe) -> Iterator[Lab]:
-    p, q = module_procs, module_probe
+@pytest.fixture
+def lab(procs: Procs, probe: Probe) -> Iterator[Lab]:
+    """A fresh lab for each test (each test stands alone: ``-k`` selects the same test it runs in
+    the suite), waiting for a goal."""
+    p, q = procs, probe
     status = q.collect(String, names.STATUS_TOPIC, names.STATUS_QOS)
     cmds = {r: q.collect(TwistStamped, names.cmd_vel_topic(r), names.CMD_QOS) for r in IDS}
     driver = {r: q.collect(String, names.driver_status_topic(r), names.DRIVER_STATUS_QOS) for r in IDS}
@@ -144,9 +152,7 @@ MALFORMED = [
 
 
 def test_malformed_goals_are_rejected_and_nothing_else_changes(lab: Lab):
-    st = lab.send_goal(json.dumps(GOOD))
-    assert st.goal is not None and st.goal["id"] == "good", st.last_rejection
-    wait_until(lab.all_moving, 8.0, "every robot moving towards the goal")
+    lab.drive()
     for text, reason in MALFORMED:
         before = lab.last_status()
         st = lab.send_goal(text)
@@ -162,7 +168,7 @@ def test_malformed_goals_are_rejected_and_nothing_else_changes(lab: Lab):
 
 
 def test_a_robot_losing_its_poses_stops_and_the_others_hold(lab: Lab):
-    wait_until(lab.all_moving, 3.0, "every robot moving")
+    lab.drive()
     lab.procs.stop("sim_b", signal.SIGKILL)  # jetbot2's poses stop, like a robot the camera lost
     wait_until(lambda: lab.driver_reason("jetbot2") == "pose_stale", 3.0, "jetbot2's driver to stop")
     seen = lab.probe.now()
@@ -200,7 +206,7 @@ def test_a_robot_losing_its_poses_stops_and_the_others_hold(lab: Lab):
 
 
 def test_killing_the_planner_stops_every_driver_within_its_plan_timeout(lab: Lab):
-    wait_until(lab.all_moving, 3.0, "every robot moving")
+    lab.drive()
     cut = lab.probe.now()
     lab.procs.stop("planner", signal.SIGKILL)
     wait_until(
