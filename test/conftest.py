@@ -15,10 +15,10 @@ os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
 # Reach and safety recomputed from the raw states with geometry written here (not the planner's or the
 # simulator's own figures): each robot moves on a straight line between samples, sampled every 5 mm.
 
-from dataclasses import dataclass  # noqa: E402
+from dataclasses import dataclass
 
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
+import numpy as np
+import pytest
 
 
 @dataclass(frozen=True)
