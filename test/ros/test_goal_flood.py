@@ -304,6 +304,11 @@ def test_a_flood_of_200_goals_in_2_s_ends_with_the_newest_in_force_and_every_goa
     # the flood must not stall the loop either; the bound is looser than MAX_GAP_S because 200 messages
     # in 2 s load the 2-core test machine on top of the solves (the drivers stop after 1.5 s of no plan)
     assert max(stamp_gaps(window)) <= 2.5 * MAX_GAP_S
-    wait_until(
-        lambda: lab.moving() and lab.last().state is PlannerState.PLANNING, 5.0, "the robots driving on"
+    # the robots drive on to the newest goal (0.2 m from the other one: on a fast machine they may be
+    # there already) and reach it
+    st_ = wait_until(
+        lambda: (s := lab.last()).state is PlannerState.GOAL_REACHED and s.goal is not None and s,
+        30.0,
+        "the newest goal reached",
     )
+    assert st_.goal is not None and st_.goal["id"] == "flood-199"
