@@ -80,6 +80,10 @@ def test_formation_estop_engages_releases_and_a_holder_exits_on_a_release(probe:
     ), r
     wait_until(lambda: seen and seen[-1][1].data is True, 10.0, "the stop at the probe")
     r = run("--release")
+    if r.returncode == 3 and "no node subscribed" in r.stderr:
+        # seen once in the suite on this 2-core machine: the new process's DDS participant did not
+        # discover the probe within 15 s (the release is published either way); a second process does
+        r = run("--release")
     assert r.returncode == 0 and "e-stop released" in r.stdout, r
     wait_until(lambda: seen[-1][1].data is False, 10.0, "the release at the probe")
     holder = subprocess.Popen(

@@ -121,6 +121,10 @@ def test_motion_stop_and_commands_zero_after_on_known_samples():
     lat, travel = motion_stop(t, np.stack([x, np.zeros_like(t)], axis=1), 1.0)
     assert lat == pytest.approx(0.3, abs=1 / 30 + 1e-9) and travel == pytest.approx(0.075)
     assert motion_stop(t, np.stack([0.25 * t, np.zeros_like(t)], axis=1), 1.0)[0] is None
+    # a gap in the samples right after the stop (lost best-effort messages): judged from later samples
+    keep = (t < 1.32) | (t > 1.6)
+    lat, _ = motion_stop(t[keep], np.stack([x, np.zeros_like(t)], axis=1)[keep], 1.0)
+    assert lat is not None and 0.3 - 1e-9 <= lat <= 0.65
     stamps = [0.9, 1.0, 1.05, 1.1, 1.15, 1.2]
     assert commands_zero_after(stamps, [True, True, True, False, False, False], 1.0) == pytest.approx(0.1)
     assert commands_zero_after(stamps, [True, False, True, False, True, False], 1.0) == pytest.approx(0.2)

@@ -44,9 +44,11 @@ def motion_stop(
     p0 = np.array([np.interp(t_event, t, p[:, 0]), np.interp(t_event, t, p[:, 1])])
     travel = float(np.hypot(*(p[-1] - p0)))
     for i in np.flatnonzero(t >= t_event - 0.05):
-        later = (t >= t[i]) & (t <= t[i] + window_s)
-        if t[later][-1] - t[i] < window_s - 0.05:  # not enough samples after it to tell
+        if t[-1] - t[i] < window_s - 0.05:  # the samples end before a whole window: cannot tell
             break
+        later = (t >= t[i]) & (t <= t[i] + window_s)
+        if t[later][-1] - t[i] < window_s - 0.05:  # a gap after it (a lost best-effort sample): a later one
+            continue
         if float(np.max(np.hypot(*(p[later] - p[i]).T))) < still_m:
             return max(0.0, float(t[i] - t_event)), travel
     return None, travel
