@@ -129,7 +129,8 @@ def test_formation_lab_reaches_seed_4_and_restarts_a_killed_planner(
         p = xy(rob.id)
         assert np.linalg.norm(p[-1] - np.array(rob.goal)) < 0.05, f"{rob.id} ended at {p[-1]}"
         clear = min(float(signed_distance(p, o).min()) for o in scen.obstacles) - rob.radius
-        assert clear > -0.002, f"{rob.id} entered an obstacle by {-clear * 1000:.1f} mm"
+        # the project's collision rule (README, acceptance checks): a body more than 5 mm inside
+        assert clear > -0.005, f"{rob.id} entered an obstacle by {-clear * 1000:.1f} mm"
     with probe.lock:
         stamped = {
             rid: np.array(
