@@ -176,24 +176,21 @@ def plan_runs(
                 for s in settings.seeds:
                     runs.append(RunSpec(group, f.stem, str(f), p, s, busy))
     crossing: dict[str, dict[str, Any]] = {}
-    if settings.random:
-        d = work_dir / "crossing"
+    drawn = (
+        (GROUP_CROSSING, "crossing", settings.random, crossing_scenarios, settings.random_seed),
+        (GROUP_MOVING, "moving", settings.moving, moving_scenarios, settings.moving_seed),
+    )
+    for group, folder, count, draw, seed in drawn:
+        if not count:
+            continue
+        d = work_dir / folder
         d.mkdir(parents=True, exist_ok=True)
-        for data in crossing_scenarios(settings.random_seed, settings.random):
+        for data in draw(seed, count):
             path = d / f"{data['name']}.yaml"
             path.write_text(yaml.safe_dump(data, sort_keys=False))
             crossing[data["name"]] = data
             for p in settings.planners:
-                runs.append(RunSpec(GROUP_CROSSING, data["name"], str(path), p, settings.seeds[0], False))
-    if settings.moving:
-        d = work_dir / "moving"
-        d.mkdir(parents=True, exist_ok=True)
-        for data in moving_scenarios(settings.moving_seed, settings.moving):
-            path = d / f"{data['name']}.yaml"
-            path.write_text(yaml.safe_dump(data, sort_keys=False))
-            crossing[data["name"]] = data
-            for p in settings.planners:
-                runs.append(RunSpec(GROUP_MOVING, data["name"], str(path), p, settings.seeds[0], False))
+                runs.append(RunSpec(group, data["name"], str(path), p, settings.seeds[0], False))
     return runs, crossing
 
 
