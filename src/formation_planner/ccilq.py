@@ -1553,15 +1553,15 @@ def solve_ccilq(
             geo = g.geometry(x)
             # the game model: the new policy's covariances join the set whose largest back-offs the
             # constraints use (so the back-offs only grow: the merit stays comparable and the loops
-            # terminate). The driver model's moments are held during an inner loop (they follow the
-            # nominal's speeds and turns, which an inner step changes little; the model costs a
-            # sequential pass over the control ticks) and recomputed where the residuals are judged.
-            if not g.driver:
-                t_m = time.perf_counter()
-                cov = _closed_loop_covariance(g, x, u, K)
-                stats["moments_ms"] += (time.perf_counter() - t_m) * 1e3
-                cov_of = x
-                cov_hist.append(cov)
+            # terminate). The driver model: the moments of the new nominal (they follow its speeds
+            # and turns; a few ms). Holding them through the inner loop, as an earlier version did,
+            # left the loop converged on stale back-offs, and the residual check after it started a
+            # second inner loop: 11-15 iterations instead of 5-8 on diamond_1..3, cold.
+            t_m = time.perf_counter()
+            cov = _closed_loop_covariance(g, x, u, K)
+            stats["moments_ms"] += (time.perf_counter() - t_m) * 1e3
+            cov_of = x
+            cov_hist = [cov] if g.driver else [*cov_hist, cov]
             back = _backoffs(g, cov_hist, geo)
             J, viol = g.player_costs(x[None], u[None], al, cov_hist)
             merit = float(J.sum() + s.violation_weight * viol[0])

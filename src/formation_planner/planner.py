@@ -158,7 +158,18 @@ class MilpPlanner(RecedingPlanner):
             nom_x = self.replay(x0, nom_u)
             ends = np.stack([nom_x[:, -1, :2], guide_x[:, -1, :2], x0[:, :2]], axis=1)  # (R, 3, 2)
             rem = self.targets_and_remaining(ends)[1]
-            switched = self.switch_stuck(x0, nom_x, nom_u, guide_x, guide_u, rem[:, 0], rem[:, 1])
+            switched = self.switch_stuck(
+                x0,
+                nom_x,
+                nom_u,
+                guide_x,
+                guide_u,
+                rem[:, 0],
+                rem[:, 1],
+                self._face_distance,
+                self._pair_measure,
+                conflict_free=True,
+            )
             n_switch = int(np.sum(switched))
             stuck = self.observe_progress(t, x0, rem[:, 2])
         else:
@@ -174,6 +185,21 @@ class MilpPlanner(RecedingPlanner):
             stats["stuck"] = 1.0
             return self.recover(
                 t, x0, clear, "no progress: the reactive mode leads", t_start, stats, stuck=True
+            )
+        if self.switch_refused:
+            # A robot is stuck, and its rollout runs into another robot or an obstacle corner: with it
+            # as nominal the warm start would be unsatisfiable and the solve would run to the time
+            # limit, and without it the robot stays parked. The reactive mode, which resolves such
+            # meetings by priority and turns robots onto their way, leads for a second instead.
+            stats["switch_refused"] = float(self.switch_refused)
+            self._stuck_until = max(self._stuck_until, t + 1.0)
+            return self.recover(
+                t,
+                x0,
+                clear,
+                f"{self.switch_refused} stuck robot(s) blocked: the reactive mode leads",
+                t_start,
+                stats,
             )
         targets = self.goal_targets(nom_x[:, 1:, :2])
         world = self.world_t

@@ -26,7 +26,8 @@ Entry points
     Hard and soft clearances of one replan, and the verification's slacks.
 :class:`Budget`
     A replan's time budget (``inf`` in deterministic mode).
-:func:`poses_array`, :func:`stuck_robots`, :func:`hard_clearance`, :func:`plan_duration_hint`
+:func:`poses_array`, :func:`stuck_robots`, :func:`conflict_free_switches`, :func:`hard_clearance`,
+:func:`argmin_with_lower_bound`, :func:`plan_duration_hint`
     Pure helpers.
 """
 
@@ -97,6 +98,78 @@ def stuck_robots(
     return np.asarray((rn - rg > nominal_switch) | ((rn > arrival_switch) & (rg < 0.5 * rn)))
 
 
+def conflict_free_switches(
+    candidates: NDArray[np.bool_],
+    gain: FloatArray,
+    nominal_xy: FloatArray,
+    guide_xy: FloatArray,
+    separation: float,
+    pair_measure: Callable[[FloatArray], FloatArray] | None = None,
+) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
+    """Which of the ``candidates`` may take the turn-and-go rollout without running into the others
+    (first array), and which were refused because of another robot (second).
+
+    The rollout ignores the other robots. A robot held back by another one (a queue at a passage)
+    looks stuck by :func:`stuck_robots`, but giving it the rollout sends its nominal through the
+    robot ahead: the warm start's separation faces are then unsatisfiable and the replan runs to its
+    time limit (measured on the 4 x 3 benchmark: 60 replans in a row). Candidates are taken in order
+    of ``gain`` (largest first); one is switched only when its rollout keeps ``separation`` from every
+    other robot's nominal (as switched so far) at every sample.
+
+    Parameters
+    ----------
+    candidates : ndarray of bool, shape (R,)
+    gain : ndarray, shape (R,)
+        How much nearer the goal the rollout ends than the nominal, m (the order of the greedy pass).
+    nominal_xy, guide_xy : ndarray, shape (R, T, 2)
+        Positions of the nominals and of the rollouts, m.
+    separation : float
+        Separation the rollout must keep from the other nominals, m, as ``pair_measure`` of the
+        difference of positions (..., 2) -> (...) measures it (default: the Euclidean norm).
+    """
+    cand = np.asarray(candidates, dtype=bool)
+    out = np.zeros_like(cand)
+    refused = np.zeros_like(cand)
+    if not np.any(cand):
+        return out, refused
+    cur = np.array(nominal_xy, dtype=float, copy=True)
+    for i in sorted(np.flatnonzero(cand), key=lambda k: (-float(gain[k]), int(k))):
+        diff = cur - guide_xy[i][None]  # (R, T, 2)
+        d = np.linalg.norm(diff, axis=2) if pair_measure is None else np.asarray(pair_measure(diff))
+        d[i] = np.inf
+        if float(d.min(initial=np.inf)) >= separation:
+            out[i] = True
+            cur[i] = guide_xy[i]
+        else:
+            refused[i] = True
+    return out, refused
+
+
+def argmin_with_lower_bound(
+    bound: FloatArray, cost: Callable[[NDArray[np.int64]], FloatArray], chunk: int = 24
+) -> int | None:
+    """Index of the smallest finite ``cost`` among ``len(bound)`` candidates, evaluating the costly
+    function only where it can matter.
+
+    ``cost(idx)`` gives the costs (n,) of candidates ``idx`` (n,); ``bound`` (M,) is a lower bound of
+    each candidate's cost. Candidates are evaluated ``chunk`` at a time in order of their bound, until
+    the best cost found is no larger than the next bound. Ties go to the smaller bound. Returns None
+    when no candidate has a finite cost.
+    """
+    b = np.asarray(bound, dtype=float)
+    order = np.argsort(b, kind="stable")
+    best_k, best_c = -1, math.inf
+    for c0 in range(0, len(order), max(int(chunk), 1)):
+        if b[order[c0]] > best_c:
+            break
+        idx = order[c0 : c0 + chunk]
+        c = np.asarray(cost(idx), dtype=float)
+        m = int(np.argmin(c))
+        if c[m] < best_c:
+            best_k, best_c = int(idx[m]), float(c[m])
+    return best_k if best_k >= 0 and math.isfinite(best_c) else None
+
+
 def hard_clearance(now: FloatArray, body: FloatArray, hard_margin: float, tol: float) -> FloatArray:
     """The clearance a plan must keep as a hard constraint, given the clearance ``now`` (m).
 
@@ -125,13 +198,19 @@ def plan_duration_hint(scenario: Scenario) -> float:
 
 def _polyline_distance(q: FloatArray, path: FloatArray) -> float:
     """Distance from point ``q`` (2,) to the polyline ``path`` (M, 2), m."""
+    return float(_polyline_distances(np.asarray(q, dtype=float)[None, :], path)[0])
+
+
+def _polyline_distances(Q: FloatArray, path: FloatArray) -> FloatArray:
+    """Distances from points ``Q`` (n, 2) to the polyline ``path`` (M, 2), m (n,)."""
     if len(path) == 1:
-        return float(np.linalg.norm(q - path[0]))
+        return np.asarray(np.linalg.norm(Q - path[0][None, :], axis=1))
     A, B = path[:-1], path[1:]
     AB = B - A
-    L2 = np.maximum(np.sum(AB * AB, axis=1), 1e-18)
-    t = np.clip(np.einsum("sd,sd->s", q[None, :] - A, AB) / L2, 0.0, 1.0)
-    return float(np.min(np.linalg.norm(A + t[:, None] * AB - q[None, :], axis=1)))
+    L2 = np.maximum(np.sum(AB * AB, axis=1), 1e-18)  # (S,)
+    t = np.clip(np.einsum("nsd,sd->ns", Q[:, None, :] - A[None], AB) / L2, 0.0, 1.0)  # (n, S)
+    foot = A[None] + t[:, :, None] * AB[None]
+    return np.asarray(np.min(np.linalg.norm(foot - Q[:, None, :], axis=2), axis=1))
 
 
 def _polylines_distance(a: FloatArray, b: FloatArray) -> float:
@@ -264,6 +343,9 @@ class RecedingPlanner:
         self._stuck_until = -math.inf
         self._rotation = 0
         self.stuck_count = 0
+        #: Robots the last :meth:`switch_stuck` found stuck but could not switch, their rollout running
+        #: into an obstacle or another robot (the planner then lets the reactive mode lead).
+        self.switch_refused = 0
         # temporary goals of robots that give way: index -> (goal (2,), the robot they make way for,
         # time set, s)
         self.detours: dict[int, tuple[FloatArray, int, float]] = {}
@@ -738,10 +820,16 @@ class RecedingPlanner:
         Q = p[j] + np.stack(np.meshgrid(g, g), axis=-1).reshape(-1, 2)
         Q = Q[np.linalg.norm(Q - p[j], axis=1) <= s.give_way_radius]
         room = rad + self.settings.safety_margin + 0.01
-        ok = np.array([scen.arena.contains(q, room) for q in Q], dtype=bool)
+        ar = scen.arena
+        ok = (
+            (Q[:, 0] >= ar.x_min + room)
+            & (Q[:, 0] <= ar.x_max - room)
+            & (Q[:, 1] >= ar.y_min + room)
+            & (Q[:, 1] <= ar.y_max - room)
+        )
         for o in self.world_t.polygons:
             ok &= signed_distance(Q, o) >= room
-        ok &= np.array([_polyline_distance(q, path) >= clear_of for q in Q], dtype=bool)
+        ok &= _polyline_distances(Q, path) >= clear_of
         others = np.delete(p, j, axis=0)
         if len(others):
             ok &= np.linalg.norm(Q[:, None, :] - others[None, :, :], axis=2).min(axis=1) >= clear_of
@@ -758,9 +846,12 @@ class RecedingPlanner:
         size = max(keep - clearance, 0.01) / np.cos(np.pi / 8)
         octagon = ConvexPolygon.from_vertices(p[i] + size * np.stack([c, a], axis=1))
         router = Router((*self.world_t.polygons, octagon), scen.arena, clearance, self.bevel_angle)
-        dist = router.geodesic(Q, p[j])
-        k = int(np.argmin(dist))
-        return np.asarray(Q[k]) if np.isfinite(dist[k]) else None
+        # the geodesic of every candidate cost 150-300 ms per stuck verdict (a replan past its limit);
+        # the straight-line distance bounds it from below
+        k = argmin_with_lower_bound(
+            np.linalg.norm(Q - p[j], axis=1), lambda idx: router.geodesic(Q[idx], p[j])
+        )
+        return np.asarray(Q[k]) if k is not None else None
 
     def release_detours(self, t: float, x0: FloatArray) -> None:
         """End the detours whose robot's way home no longer crosses the path of the robot it made way
@@ -951,11 +1042,44 @@ class RecedingPlanner:
         guide_u: FloatArray,
         rem_nom: FloatArray,
         rem_guide: FloatArray,
+        obstacle_measure: Callable[[FloatArray, int], FloatArray] | None = None,
+        pair_measure: Measure | None = None,
+        conflict_free: bool = False,
     ) -> NDArray[np.bool_]:
         """Give the robots that their replayed plan leaves stuck the turn-and-go rollout (in place);
-        returns which switched."""
-        s = self.settings
+        returns which switched.
+
+        With ``conflict_free``, only where the rollout keeps the hard clearances from the obstacles and
+        from the other robots' nominals (:func:`conflict_free_switches`), measured as the planner's
+        constraints measure them (``obstacle_measure``, ``pair_measure``: see :meth:`clearances`); the
+        others count in :attr:`switch_refused` (the MILP, whose warm start must be satisfiable to
+        answer in time, uses it; the game, whose solve tolerates an infeasible nominal, does not).
+        """
+        s, scen = self.settings, self.scenario
         stuck = stuck_robots(rem_nom, rem_guide, s.nominal_switch, s.arrival_switch)
+        world = self.world_t
+        self.switch_refused = 0
+        for i in np.flatnonzero(stuck) if conflict_free else ():
+            pts = guide_x[i, :, :2]
+            for o, poly in enumerate(world.polygons):
+                if world.moving_mask[o]:
+                    continue  # judged where it will be by the verification, not here
+                m = obstacle_measure(pts, o) if obstacle_measure is not None else signed_distance(pts, poly)
+                need = min(float(scen.radii[i]) + s.hard_margin, float(m[0])) - s.recovery_tolerance
+                if float(np.min(m)) < need:
+                    stuck[i] = False
+                    self.switch_refused += 1
+                    break
+        if conflict_free and np.any(stuck):
+            stuck, refused = conflict_free_switches(
+                stuck,
+                np.asarray(rem_nom) - np.asarray(rem_guide),
+                nom_x[:, :, :2],
+                guide_x[:, :, :2],
+                scen.d_min + 2.0 * s.hard_margin,
+                pair_measure,
+            )
+            self.switch_refused += int(np.sum(refused))
         nom_x[stuck] = guide_x[stuck]
         nom_u[stuck] = guide_u[stuck]
         return stuck
