@@ -192,7 +192,7 @@ class CcilqPlanner(RecedingPlanner):
         if stuck:
             stats["stuck"] = 1.0
             return self.recover(
-                t, x0, clear, "no progress: the reactive mode leads", t_start, stats, stuck=True
+                t, x0, clear, f"{self.hold_reason}: the reactive mode leads", t_start, stats, stuck=True
             )
         if not cold:
             switched = self.switch_stuck(x0, nom_x, nom_u, guide_x, guide_u, rem_nom, rem_guide)

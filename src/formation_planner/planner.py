@@ -149,6 +149,7 @@ class MilpPlanner(RecedingPlanner):
         ref = self.reference(x0[:, :2], dt, N, s.ref_speed_fraction * lim.v_max)
         guide_x, guide_u = self.guided_rollout(x0, ref)
         n_switch = R
+        fail_fast = False  # robots switched to their rollouts: no branch-and-cut last resort
         if self.last_plan is not None and self.last_plan.ids == scen.ids:
             prev_states, prev_inputs = self.last_plan.resampled(t, N)
             self.wrap_headings(x0, prev_states[:, 0, 2])
@@ -158,19 +159,9 @@ class MilpPlanner(RecedingPlanner):
             nom_x = self.replay(x0, nom_u)
             ends = np.stack([nom_x[:, -1, :2], guide_x[:, -1, :2], x0[:, :2]], axis=1)  # (R, 3, 2)
             rem = self.targets_and_remaining(ends)[1]
-            switched = self.switch_stuck(
-                x0,
-                nom_x,
-                nom_u,
-                guide_x,
-                guide_u,
-                rem[:, 0],
-                rem[:, 1],
-                self._face_distance,
-                self._pair_measure,
-                conflict_free=True,
-            )
+            switched = self.switch_stuck(x0, nom_x, nom_u, guide_x, guide_u, rem[:, 0], rem[:, 1])
             n_switch = int(np.sum(switched))
+            fail_fast = n_switch > 0
             stuck = self.observe_progress(t, x0, rem[:, 2])
         else:
             nom_x, nom_u = guide_x, guide_u
@@ -184,22 +175,7 @@ class MilpPlanner(RecedingPlanner):
         if stuck:
             stats["stuck"] = 1.0
             return self.recover(
-                t, x0, clear, "no progress: the reactive mode leads", t_start, stats, stuck=True
-            )
-        if self.switch_refused:
-            # A robot is stuck, and its rollout runs into another robot or an obstacle corner: with it
-            # as nominal the warm start would be unsatisfiable and the solve would run to the time
-            # limit, and without it the robot stays parked. The reactive mode, which resolves such
-            # meetings by priority and turns robots onto their way, leads for a second instead.
-            stats["switch_refused"] = float(self.switch_refused)
-            self._stuck_until = max(self._stuck_until, t + 1.0)
-            return self.recover(
-                t,
-                x0,
-                clear,
-                f"{self.switch_refused} stuck robot(s) blocked: the reactive mode leads",
-                t_start,
-                stats,
+                t, x0, clear, f"{self.hold_reason}: the reactive mode leads", t_start, stats, stuck=True
             )
         targets = self.goal_targets(nom_x[:, 1:, :2])
         world = self.world_t
@@ -281,7 +257,10 @@ class MilpPlanner(RecedingPlanner):
                 scp_iterations=s.scp_iterations,
                 scp_tolerance=s.scp_tolerance,
                 improve_max_solves=s.improve_max_solves,
-                last_resort=True,
+                # with switched nominals an unrepairable warm start means the rollouts conflict, and
+                # branch-and-cut did not find a point in the time left in any replan measured: the
+                # reactive mode answers at once instead of after the time limit
+                last_resort=not fail_fast,
                 deterministic=s.deterministic,
             )
             stats = {
@@ -311,6 +290,16 @@ class MilpPlanner(RecedingPlanner):
                     status, chosen, x0, (guide_x, guide_u), clear, t_start, sol.message, sol.objective, stats
                 )
             why = sol.message
+            if fail_fast and sol.status is SolveStatus.INFEASIBLE:
+                # Robots switched to their rollouts and the warm start is not repairable: the rollouts
+                # run into each other (two robots meeting at a passage, measured on the 4 x 3
+                # benchmark: 60 such replans in a row, each to the time limit). The reactive mode,
+                # which resolves such meetings by priority, leads for ``blocked_hold`` instead.
+                self._stuck_until = max(self._stuck_until, t + s.blocked_hold)
+                self.hold_reason = "rollouts blocked"
+                stats["blocked"] = 1.0
+                why = f"{why} (with {n_switch} robot(s) on their rollouts)"
+                break
             if sol.status is not SolveStatus.INFEASIBLE:
                 break
             rho *= s.trust_growth

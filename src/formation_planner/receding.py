@@ -26,8 +26,8 @@ Entry points
     Hard and soft clearances of one replan, and the verification's slacks.
 :class:`Budget`
     A replan's time budget (``inf`` in deterministic mode).
-:func:`poses_array`, :func:`stuck_robots`, :func:`conflict_free_switches`, :func:`hard_clearance`,
-:func:`argmin_with_lower_bound`, :func:`plan_duration_hint`
+:func:`poses_array`, :func:`stuck_robots`, :func:`hard_clearance`, :func:`argmin_with_lower_bound`,
+:func:`plan_duration_hint`
     Pure helpers.
 """
 
@@ -96,53 +96,6 @@ def stuck_robots(
     rn = np.asarray(rem_nominal, dtype=float)
     rg = np.asarray(rem_guide, dtype=float)
     return np.asarray((rn - rg > nominal_switch) | ((rn > arrival_switch) & (rg < 0.5 * rn)))
-
-
-def conflict_free_switches(
-    candidates: NDArray[np.bool_],
-    gain: FloatArray,
-    nominal_xy: FloatArray,
-    guide_xy: FloatArray,
-    separation: float,
-    pair_measure: Callable[[FloatArray], FloatArray] | None = None,
-) -> tuple[NDArray[np.bool_], NDArray[np.bool_]]:
-    """Which of the ``candidates`` may take the turn-and-go rollout without running into the others
-    (first array), and which were refused because of another robot (second).
-
-    The rollout ignores the other robots. A robot held back by another one (a queue at a passage)
-    looks stuck by :func:`stuck_robots`, but giving it the rollout sends its nominal through the
-    robot ahead: the warm start's separation faces are then unsatisfiable and the replan runs to its
-    time limit (measured on the 4 x 3 benchmark: 60 replans in a row). Candidates are taken in order
-    of ``gain`` (largest first); one is switched only when its rollout keeps ``separation`` from every
-    other robot's nominal (as switched so far) at every sample.
-
-    Parameters
-    ----------
-    candidates : ndarray of bool, shape (R,)
-    gain : ndarray, shape (R,)
-        How much nearer the goal the rollout ends than the nominal, m (the order of the greedy pass).
-    nominal_xy, guide_xy : ndarray, shape (R, T, 2)
-        Positions of the nominals and of the rollouts, m.
-    separation : float
-        Separation the rollout must keep from the other nominals, m, as ``pair_measure`` of the
-        difference of positions (..., 2) -> (...) measures it (default: the Euclidean norm).
-    """
-    cand = np.asarray(candidates, dtype=bool)
-    out = np.zeros_like(cand)
-    refused = np.zeros_like(cand)
-    if not np.any(cand):
-        return out, refused
-    cur = np.array(nominal_xy, dtype=float, copy=True)
-    for i in sorted(np.flatnonzero(cand), key=lambda k: (-float(gain[k]), int(k))):
-        diff = cur - guide_xy[i][None]  # (R, T, 2)
-        d = np.linalg.norm(diff, axis=2) if pair_measure is None else np.asarray(pair_measure(diff))
-        d[i] = np.inf
-        if float(d.min(initial=np.inf)) >= separation:
-            out[i] = True
-            cur[i] = guide_xy[i]
-        else:
-            refused[i] = True
-    return out, refused
 
 
 def argmin_with_lower_bound(
@@ -343,9 +296,8 @@ class RecedingPlanner:
         self._stuck_until = -math.inf
         self._rotation = 0
         self.stuck_count = 0
-        #: Robots the last :meth:`switch_stuck` found stuck but could not switch, their rollout running
-        #: into an obstacle or another robot (the planner then lets the reactive mode lead).
-        self.switch_refused = 0
+        #: Why the reactive mode leads while :meth:`observe_progress` says stuck.
+        self.hold_reason = "no progress"
         # temporary goals of robots that give way: index -> (goal (2,), the robot they make way for,
         # time set, s)
         self.detours: dict[int, tuple[FloatArray, int, float]] = {}
@@ -771,6 +723,7 @@ class RecedingPlanner:
             return True
         if bool(np.any(rem > 0.05)) and t - self._progress_t >= s.progress_window:
             self._stuck_until = t + s.stuck_hold
+            self.hold_reason = "no progress"
             self._rotation += 1
             self.stuck_count += 1
             self._anchor, self._progress_t = rem.copy(), t
@@ -1042,44 +995,11 @@ class RecedingPlanner:
         guide_u: FloatArray,
         rem_nom: FloatArray,
         rem_guide: FloatArray,
-        obstacle_measure: Callable[[FloatArray, int], FloatArray] | None = None,
-        pair_measure: Measure | None = None,
-        conflict_free: bool = False,
     ) -> NDArray[np.bool_]:
         """Give the robots that their replayed plan leaves stuck the turn-and-go rollout (in place);
-        returns which switched.
-
-        With ``conflict_free``, only where the rollout keeps the hard clearances from the obstacles and
-        from the other robots' nominals (:func:`conflict_free_switches`), measured as the planner's
-        constraints measure them (``obstacle_measure``, ``pair_measure``: see :meth:`clearances`); the
-        others count in :attr:`switch_refused` (the MILP, whose warm start must be satisfiable to
-        answer in time, uses it; the game, whose solve tolerates an infeasible nominal, does not).
-        """
-        s, scen = self.settings, self.scenario
+        returns which switched."""
+        s = self.settings
         stuck = stuck_robots(rem_nom, rem_guide, s.nominal_switch, s.arrival_switch)
-        world = self.world_t
-        self.switch_refused = 0
-        for i in np.flatnonzero(stuck) if conflict_free else ():
-            pts = guide_x[i, :, :2]
-            for o, poly in enumerate(world.polygons):
-                if world.moving_mask[o]:
-                    continue  # judged where it will be by the verification, not here
-                m = obstacle_measure(pts, o) if obstacle_measure is not None else signed_distance(pts, poly)
-                need = min(float(scen.radii[i]) + s.hard_margin, float(m[0])) - s.recovery_tolerance
-                if float(np.min(m)) < need:
-                    stuck[i] = False
-                    self.switch_refused += 1
-                    break
-        if conflict_free and np.any(stuck):
-            stuck, refused = conflict_free_switches(
-                stuck,
-                np.asarray(rem_nom) - np.asarray(rem_guide),
-                nom_x[:, :, :2],
-                guide_x[:, :, :2],
-                scen.d_min + 2.0 * s.hard_margin,
-                pair_measure,
-            )
-            self.switch_refused += int(np.sum(refused))
         nom_x[stuck] = guide_x[stuck]
         nom_u[stuck] = guide_u[stuck]
         return stuck

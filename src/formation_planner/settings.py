@@ -146,6 +146,10 @@ class RecedingSettings:
     stuck_hold : float
         After a stuck verdict the reactive mode leads for this long (its plan is the nominal and, if
         the optimiser does not improve on its progress, the plan), with the priorities rotated, s.
+    blocked_hold : float
+        When robots given their turn-and-go rollouts (``nominal_switch``) leave the MILP's warm start
+        unrepairable, the reactive mode leads for this long, s (the rollouts run into each other;
+        another solve from the same nominals would fail the same way).
     prediction_margin_rate : float
         A moving obstacle is predicted at constant velocity; the clearance kept from it grows by this
         much per second of prediction (its velocity estimate is not exact), m/s.
@@ -173,6 +177,7 @@ class RecedingSettings:
     progress_window: float = _f(4.0, gt=0.0)
     progress_min: float = _f(0.05, gt=0.0)
     stuck_hold: float = _f(3.0, ge=0.0)
+    blocked_hold: float = _f(1.0, ge=0.0)
     prediction_margin_rate: float = _f(0.03, ge=0.0, le=1.0)
     arrival_radius: float = _f(0.5, ge=0.0)
     arrival_tolerance: float = _f(0.02, gt=0.0)

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from formation_planner.exceptions import ProblemDefinitionError, ScenarioError
 from formation_planner.plan import Plan, PlanStatus
 from formation_planner.planner import MilpPlanner, make_planner, stuck_robots
-from formation_planner.receding import argmin_with_lower_bound, conflict_free_switches
+from formation_planner.receding import argmin_with_lower_bound
 from formation_planner.safety import check_plan, trajectory_figures
 from formation_planner.scenario import Scenario, scenario_from_dict
 from formation_planner.settings import PlannerKind
@@ -264,33 +264,6 @@ def test_stuck_robots_known_answers() -> None:
     # 0: 0.4 m less progress; 1: near, rollout not twice as close; 2: near, rollout 4x closer;
     # 3: already within arrival_switch; 4: exactly twice as close is not enough
     assert stuck_robots(rem_nom, rem_guide, 0.3, 0.01).tolist() == [True, False, True, False, False]
-
-
-def test_conflict_free_switches_refuse_a_rollout_through_another_robot() -> None:
-    """Robot 0's rollout runs through robot 1's nominal (parked at x = 1): refused. Robot 2's runs
-    along y = 1, 1 m clear of everyone: switched. Robot 3's rollout would end 0.1 m from robot 2's
-    *rollout* although it stays 2 m from robot 2's nominal: refused, because robot 2 (the larger gain)
-    switched first."""
-    T = 6
-    xs = np.linspace(0.0, 2.0, T)
-    nominal = np.zeros((4, T, 2))
-    nominal[1] = [1.0, 0.0]  # parked
-    nominal[2] = np.stack([np.zeros(T), np.ones(T)], axis=1)  # at rest at (0, 1)
-    nominal[3] = [2.0, 1.6]  # at rest
-    guide = nominal.copy()
-    guide[0] = np.stack([xs, np.zeros(T)], axis=1)  # through robot 1
-    guide[2] = np.stack([xs, np.ones(T)], axis=1)  # along y = 1 to (2, 1)
-    guide[3] = np.stack([np.full(T, 2.0), np.linspace(1.6, 1.1, T)], axis=1)  # down to (2, 1.1)
-    cand = np.array([True, False, True, True])
-    gain = np.array([0.5, 0.0, 1.0, 0.4])
-    switched, refused = conflict_free_switches(cand, gain, nominal, guide, 0.2)
-    assert switched.tolist() == [False, False, True, False]
-    assert refused.tolist() == [True, False, False, True]
-    # with robot 2 not a candidate, robot 3 keeps 2 m from robot 2's nominal: it switches
-    switched, refused = conflict_free_switches(
-        np.array([False, False, False, True]), gain, nominal, guide, 0.2
-    )
-    assert switched.tolist() == [False, False, False, True] and not refused.any()
 
 
 def test_argmin_with_lower_bound_equals_the_brute_force_argmin() -> None:
