@@ -223,10 +223,30 @@ class Router:
         (inf where no vertex leads to the goal)."""
         n, nV = len(P), len(self.vertices)
         Dg = np.stack([self._goal_table(g)[0] for g in G]) if n else np.zeros((0, nV))
-        vis = ~self.blocked(np.repeat(P, nV, axis=0), np.tile(self.vertices, (n, 1))).reshape(n, nV)
-        cost = np.where(vis, np.linalg.norm(P[:, None, :] - self.vertices[None], axis=2) + Dg, np.inf)
-        best = np.argmin(cost, axis=1).astype(np.int64)
-        return best, cost[np.arange(n), best]
+        # The cost via vertex v is |p - v| + Dg[v] where v is in sight. Vertices are tried in order of
+        # that cost, a few at a time, and a point is done at its first visible one: the same answer
+        # as testing every vertex (the visibility test was most of a replan's guidance time), with a
+        # few segments per point instead of nV.
+        cost = np.linalg.norm(P[:, None, :] - self.vertices[None], axis=2) + Dg  # (n, nV)
+        order = np.argsort(cost, axis=1, kind="stable")
+        best = np.zeros(n, dtype=np.int64)
+        best_cost = np.full(n, np.inf)
+        todo = np.flatnonzero(np.isfinite(cost[np.arange(n), order[:, 0]])) if n and nV else np.zeros(0, int)
+        step = 4
+        for c0 in range(0, nV, step):
+            if len(todo) == 0:
+                break
+            cand = order[todo, c0 : c0 + step]  # (m, c)
+            m, c = cand.shape
+            vis = ~self.blocked(np.repeat(P[todo], c, axis=0), self.vertices[cand.reshape(-1)]).reshape(m, c)
+            vis &= np.isfinite(cost[todo[:, None], cand])
+            found = vis.any(axis=1)
+            first = np.argmax(vis, axis=1)
+            rows = todo[found]
+            best[rows] = cand[found, first[found]]
+            best_cost[rows] = cost[rows, best[rows]]
+            todo = todo[~found]
+        return best, best_cost
 
     def waypoints(self, points: ArrayLike, goal: ArrayLike) -> tuple[FloatArray, FloatArray]:
         """First waypoint towards the goal and the geodesic distance to it, for each point.

@@ -56,3 +56,30 @@ def test_sample_path_clamps_at_the_end() -> None:
     p = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
     s = sample_path(p, np.array([0.0, 0.5, 1.5, 5.0]))
     assert s == pytest.approx(np.array([[0, 0], [0.5, 0], [1.0, 0.5], [1.0, 1.0]]))
+
+
+def test_first_vertex_equals_testing_every_vertex() -> None:
+    """The first vertex is searched in order of cost, stopping at the first visible one: on random
+    points and goals among three bevelled obstacles (a passage between two), the geodesic lengths and
+    vertices equal those of the visibility test against every vertex."""
+    obstacles = [
+        BOX,
+        ConvexPolygon.from_vertices([[1.0, -1.5], [2.0, -1.5], [2.0, -0.1], [1.0, -0.1]]),
+        ConvexPolygon.from_vertices([[1.0, 0.2], [2.0, 0.2], [2.0, 1.5], [1.0, 1.5]]),
+    ]
+    r = Router(obstacles, ARENA, clearance=0.1, bevel_angle=math.pi / 4)
+    rng = np.random.default_rng(7)
+    n = 2000
+    P = np.stack([rng.uniform(-3, 3, n), rng.uniform(-2, 2, n)], axis=1)
+    G = np.stack([rng.uniform(-3, 3, n), rng.uniform(-2, 2, n)], axis=1)
+    best, cost = r._first_vertex(P, G)
+    V = r.vertices
+    Dg = np.stack([r._goal_table(g)[0] for g in G])
+    vis = ~r.blocked(np.repeat(P, len(V), axis=0), np.tile(V, (n, 1))).reshape(n, len(V))
+    brute = np.where(vis, np.linalg.norm(P[:, None, :] - V[None], axis=2) + Dg, np.inf)
+    b_best = np.argmin(brute, axis=1)
+    b_cost = brute[np.arange(n), b_best]
+    fin = np.isfinite(b_cost)
+    assert fin.mean() > 0.9 and np.array_equal(np.isfinite(cost), fin)
+    assert np.allclose(cost[fin], b_cost[fin], atol=1e-12)
+    assert np.array_equal(best[fin], b_best[fin])
