@@ -671,8 +671,9 @@ class CcilqWarmStart:
     qp : object or None
         The OSQP workspace (reused through ``update`` when the problem size is unchanged).
     iteration_s : float
-        Mean wall time of an inner iteration of the previous solve, s: the deadline check of the first
-        iteration (one is started only with at least half of it left).
+        Mean wall time of an inner iteration of the previous solve (its whole solve time over its
+        iterations), s: the deadline check of the first iteration (one is started only with that much
+        left; 0 after a solve that made none, so that the next one does).
     moments : tuple (covariances (N+1, 3R, 3R), tracking mean (R, N+1, 3) or None), optional
         The previous solve's tracking-error moments: the driver model's back-offs of the first inner
         loop (shifted with the plan they are moments of; they are recomputed for the new nominal where
@@ -1477,9 +1478,11 @@ def solve_ccilq(
     prev_res = math.inf
     inner_done = False
     alphas = np.asarray(s.line_search, dtype=float)
-    # expected time of an iteration: half the previous solve's mean for the first one (it is started
-    # if it is likely to finish), then the last one's
-    t_iter = 0.5 * warm_start.iteration_s if warm_start is not None else 0.0
+    # expected time of an iteration: the previous solve's mean for the first one (a solve that made no
+    # iteration passes 0, so the next one makes one), then the last one's. Half the mean, as before,
+    # started iterations that ran past the deadline: warm replan p95 61 ms against 49 ms on diamond_3
+    # (one core busy), with more reactive replans and no better plans elsewhere.
+    t_iter = warm_start.iteration_s if warm_start is not None else 0.0
     t_iter_max = 0.0
     lqsol: LqGameSolution | None = None
     damping = s.damping
