@@ -26,6 +26,8 @@ from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.sparse import csr_matrix
+from scipy.sparse.csgraph import shortest_path
 
 from .geometry import ConvexPolygon
 from .scenario import Arena
@@ -130,16 +132,16 @@ class Router:
             W[ii[~blocked], jj[~blocked]] = lens[~blocked]
             W[jj[~blocked], ii[~blocked]] = lens[~blocked]
             np.fill_diagonal(W, 0.0)
-            # All-pairs shortest paths (Floyd–Warshall, V is small) with successor matrix.
-            nxt = np.where(np.isfinite(W), np.arange(nV)[None, :], -1)
-            D = W.copy()
-            for k in range(nV):
-                via = D[:, k : k + 1] + D[k : k + 1, :]
-                better = via < D - 1e-12
-                D = np.where(better, via, D)
-                nxt = np.where(better, nxt[:, k : k + 1], nxt)
-            self._D = D
-            self._next = nxt
+            # All-pairs shortest paths on the (undirected) visibility graph. The next vertex from i
+            # towards j is the predecessor of i on the shortest path from j.
+            # (a stored zero is no edge to csgraph: coincident vertices keep a tiny positive one)
+            off = np.isfinite(W) & ~np.eye(nV, dtype=bool)
+            graph = csr_matrix(np.where(off, np.maximum(W, 1e-12), 0.0))
+            D, pred = shortest_path(graph, method="D", directed=False, return_predecessors=True)
+            nxt = pred.T.copy()
+            np.fill_diagonal(nxt, np.arange(nV))
+            self._D = np.asarray(D, dtype=float)
+            self._next = np.asarray(nxt, dtype=np.int64)
         else:
             self._D = np.zeros((0, 0))
             self._next = np.zeros((0, 0), dtype=int)

@@ -83,3 +83,34 @@ def test_first_vertex_equals_testing_every_vertex() -> None:
     assert fin.mean() > 0.9 and np.array_equal(np.isfinite(cost), fin)
     assert np.allclose(cost[fin], b_cost[fin], atol=1e-12)
     assert np.array_equal(best[fin], b_best[fin])
+
+
+def test_vertex_distances_and_successors_are_the_shortest_paths() -> None:
+    """The all-pairs table (scipy's csgraph) against a Floyd-Warshall written here, on three bevelled
+    obstacles: equal distances, and following the successor table from i to j adds up to them."""
+    obstacles = [
+        BOX,
+        ConvexPolygon.from_vertices([[1.0, -1.5], [2.0, -1.5], [2.0, -0.1], [1.0, -0.1]]),
+        ConvexPolygon.from_vertices([[1.0, 0.2], [2.0, 0.2], [2.0, 1.5], [1.0, 1.5]]),
+    ]
+    r = Router(obstacles, ARENA, clearance=0.1, bevel_angle=math.pi / 4)
+    V = r.vertices
+    nV = len(V)
+    ii, jj = np.triu_indices(nV, 1)
+    free = ~r.blocked(V[ii], V[jj])
+    D = np.full((nV, nV), np.inf)
+    np.fill_diagonal(D, 0.0)
+    lens = np.linalg.norm(V[ii] - V[jj], axis=1)
+    D[ii[free], jj[free]] = D[jj[free], ii[free]] = lens[free]
+    for k in range(nV):
+        D = np.minimum(D, D[:, k : k + 1] + D[k : k + 1, :])
+    assert np.isfinite(D).all() and np.allclose(r._D, D, atol=1e-9)
+    for i in range(nV):
+        for j in range(nV):
+            cur, total, hops = i, 0.0, 0
+            while cur != j:
+                nxt = int(r._next[cur, j])
+                total += float(np.linalg.norm(V[nxt] - V[cur]))
+                cur, hops = nxt, hops + 1
+                assert hops <= nV
+            assert total == pytest.approx(D[i, j], abs=1e-9)
