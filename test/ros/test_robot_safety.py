@@ -251,8 +251,10 @@ def test_the_estop_stops_every_robot_with_the_planner_alive_and_the_release_resu
         assert during, f"no hold plan for {r} during the stop"
         _, states, inputs = path_to_arrays(during[-1])
         assert np.allclose(states, states[:1]) and np.allclose(inputs, 0.0)
-        here = lab.position_at(r, stamp_to_seconds(during[-1].header.stamp))
-        assert here is not None and math.hypot(states[0, 0] - here[0], states[0, 1] - here[1]) < 0.02
+        t_hold = stamp_to_seconds(during[-1].header.stamp)
+        # (the ground truth after the plan's stamp may still be on its way to the probe)
+        here = wait_until(lambda r=r, t_hold=t_hold: lab.position_at(r, t_hold), 3.0, "ground truth")
+        assert math.hypot(states[0, 0] - here[0], states[0, 1] - here[1]) < 0.02
     diag = wait_until(
         lambda: next(
             (

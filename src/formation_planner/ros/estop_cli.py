@@ -65,17 +65,21 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _wait_acked(pub: Any, timeout: float, settle: float = 1.0) -> int:
-    """Wait for subscribers (at least ``settle`` s of discovery, or ``timeout``) and for every matched
-    one to acknowledge; returns the number of subscribers."""
+    """Wait for subscribers (until their number has not changed for ``settle`` s with at least one,
+    or ``timeout``) and for every matched one to acknowledge; returns the number of subscribers.
+
+    Counting from the first subscriber alone was not enough: a node discovered later than ``settle``
+    after it (a loaded machine, or a lingering node of an earlier run seen first) missed a release,
+    because the publisher, and with it the latched sample, was gone when it matched."""
     from rclpy.duration import Duration
 
     end = time.monotonic() + timeout
-    first_seen = None
+    last_n, changed = 0, time.monotonic()
     while time.monotonic() < end:
         n = pub.get_subscription_count()
-        if n > 0 and first_seen is None:
-            first_seen = time.monotonic()
-        if first_seen is not None and time.monotonic() - first_seen >= min(settle, timeout):
+        if n != last_n:
+            last_n, changed = n, time.monotonic()
+        if n > 0 and time.monotonic() - changed >= min(settle, timeout):
             break
         time.sleep(0.05)
     left = max(0.0, end - time.monotonic())
