@@ -675,9 +675,9 @@ class CcilqWarmStart:
         iterations), s: the deadline check of the first iteration (one is started only with that much
         left; 0 after a solve that made none, so that the next one does).
     moments : tuple (covariances (N+1, 3R, 3R), tracking mean (R, N+1, 3) or None), optional
-        The previous solve's tracking-error moments: the driver model's back-offs of the first inner
-        loop (shifted with the plan they are moments of; they are recomputed for the new nominal where
-        the residuals are judged).
+        The previous solve's tracking-error moments: the driver model's back-offs until the first
+        accepted step (shifted with the plan they are moments of; every accepted step recomputes
+        them for its nominal, and so does the residual check when no step was accepted).
     moments_s : float
         Wall time of the previous solve's last moments computation, s: kept back from the deadline
         for the final one.
@@ -1563,6 +1563,8 @@ def solve_ccilq(
             t_m = time.perf_counter()
             cov = _closed_loop_covariance(g, x, u, K)
             stats["moments_ms"] += (time.perf_counter() - t_m) * 1e3
+            if g.driver:  # the reserve for the final moments: this solve's own measurement
+                t_mom = time.perf_counter() - t_m
             cov_of = x
             cov_hist = [cov] if g.driver else [*cov_hist, cov]
             back = _backoffs(g, cov_hist, geo)

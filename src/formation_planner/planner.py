@@ -295,8 +295,7 @@ class MilpPlanner(RecedingPlanner):
                 # run into each other (two robots meeting at a passage, measured on the 4 x 3
                 # benchmark: 60 such replans in a row, each to the time limit). The reactive mode,
                 # which resolves such meetings by priority, leads for ``blocked_hold`` instead.
-                self._stuck_until = max(self._stuck_until, t + s.blocked_hold)
-                self.hold_reason = "rollouts blocked"
+                self.hold_reactive(t + s.blocked_hold, "rollouts blocked")
                 stats["blocked"] = 1.0
                 why = f"{why} (with {n_switch} robot(s) on their rollouts)"
                 break

@@ -169,7 +169,7 @@ def _polyline_distances(Q: FloatArray, path: FloatArray) -> FloatArray:
 def _polylines_distance(a: FloatArray, b: FloatArray) -> float:
     """Smallest distance between two polylines (M, 2), (K, 2), m (vertex-to-polyline both ways, exact
     unless two segments cross, which gives 0)."""
-    d = min(min(_polyline_distance(q, b) for q in a), min(_polyline_distance(q, a) for q in b))
+    d = float(min(_polyline_distances(a, b).min(), _polyline_distances(b, a).min()))
     if d > 0 and len(a) > 1 and len(b) > 1:
         for p0, p1 in itertools.pairwise(a):
             for q0, q1 in itertools.pairwise(b):
@@ -722,14 +722,20 @@ class RecedingPlanner:
         if t < self._stuck_until:
             return True
         if bool(np.any(rem > 0.05)) and t - self._progress_t >= s.progress_window:
-            self._stuck_until = t + s.stuck_hold
-            self.hold_reason = "no progress"
+            self.hold_reactive(t + s.stuck_hold, "no progress")
             self._rotation += 1
             self.stuck_count += 1
             self._anchor, self._progress_t = rem.copy(), t
             self.give_way(t, x0, rem)
             return True
         return False
+
+    def hold_reactive(self, until: float, reason: str) -> None:
+        """Let the reactive mode lead until ``until`` (s; a later hold already set is kept):
+        :meth:`observe_progress` says stuck meanwhile, and the replans' messages give ``reason``."""
+        if until >= self._stuck_until:
+            self._stuck_until = until
+            self.hold_reason = reason
 
     def give_way(self, t: float, x0: FloatArray, rem: FloatArray) -> int | None:
         """A stuck verdict's resolution: the first robot in the priority order that is short of its goal
