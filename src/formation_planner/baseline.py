@@ -63,7 +63,7 @@ from .plotting import RunView
 from .safety import TrajectoryFigures
 from .scenario import Limits, Scenario
 from .settings import SimSettings
-from .sim import obstacles_dict
+from .sim import TRAJECTORY_DECIMALS, at_goals, obstacles_dict
 
 FloatArray = NDArray[np.float64]
 
@@ -354,7 +354,7 @@ def simulate_orca(
             state[:, :2] += (
                 rng.normal(0.0, s.process_noise * math.sqrt(s.step), (R, 2)) * (np.abs(v) > 0)[:, None]
             )
-        done = np.linalg.norm(state[:, :2] - goals, axis=1) < s.goal_tolerance
+        done = at_goals(state, goals, s.goal_tolerance)
         if (i + 1) % steps_per_sample == 0 or bool(np.all(done)):
             times.append((i + 1) * s.step)
             samples.append(state.copy())
@@ -398,7 +398,7 @@ def baseline_report_dict(res: BaselineResult) -> dict[str, Any]:
                 "orca_radius": float(orca_radii(scen, res.settings.radius_margin)[r]),
                 "start": [float(v) for v in rob.start],
                 "goal": [float(rob.goal[0]), float(rob.goal[1])],
-                "trajectory": np.round(traj, 5).tolist(),
+                "trajectory": np.round(traj, TRAJECTORY_DECIMALS).tolist(),
             }
         )
     a = scen.arena

@@ -39,6 +39,18 @@ from .settings import PlannerKind, SimSettings
 
 FloatArray = NDArray[np.float64]
 
+#: Decimals of the positions, headings and times of a report's trajectories (0.01 mm).
+TRAJECTORY_DECIMALS = 5
+
+
+def at_goals(state: FloatArray, goals: FloatArray, tolerance: float) -> NDArray[np.bool_]:
+    """Which robots of ``state`` (R, 3) are closer than ``tolerance`` to their ``goals`` (R, 2), judged
+    on the positions as a report records them (rounded to :data:`TRAJECTORY_DECIMALS`): a run must
+    not stop as reached on a sample that, read back from its report, is 0.01 mm outside the goal
+    tolerance (seen once in a fresh-clone test run)."""
+    p = np.round(state[:, :2], TRAJECTORY_DECIMALS)
+    return np.asarray(np.linalg.norm(p - goals, axis=1) < tolerance)
+
 
 @dataclass(frozen=True)
 class SimFault:
@@ -295,7 +307,7 @@ def simulate(
                     v[r], w[r] = f.v, f.omega
         state = integrate_exact(state, v, w, s.step)
         add_process_noise(state, v, s, rng)
-        done = np.linalg.norm(state[:, :2] - goals, axis=1) < s.goal_tolerance
+        done = at_goals(state, goals, s.goal_tolerance)
         if (i + 1) % steps_per_sample == 0 or bool(np.all(done)):
             times.append((i + 1) * s.step)
             samples.append(state.copy())
@@ -407,7 +419,7 @@ def report_dict(res: SimResult) -> dict[str, Any]:
                 "radius": rob.radius,
                 "start": [float(v) for v in rob.start],
                 "goal": [float(rob.goal[0]), float(rob.goal[1])],
-                "trajectory": np.round(traj, 5).tolist(),
+                "trajectory": np.round(traj, TRAJECTORY_DECIMALS).tolist(),
             }
         )
     a = scen.arena
